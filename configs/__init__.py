@@ -1,0 +1,1 @@
+"""Packaged YAML configurations (embedded defaults)."""

@@ -1,0 +1,65 @@
+"""The ``frictionlab`` command line.
+
+The CLI only parses arguments and calls typed core functions; each subcommand
+lives in :mod:`frictionlab.commands` as a module with ``add_parser(subparsers)``
+and ``run(args) -> int``.  User errors print one line to stderr and exit with
+code 2; computation failures exit with code 1; never a traceback for either.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from frictionlab import __version__
+from frictionlab.config import ConfigError
+from frictionlab.errors import FrictionlabFailure, UserInputError
+from frictionlab.logs import LogError
+
+COMMANDS = ("simulate", "run")
+"""Subcommand modules under :mod:`frictionlab.commands`, in help order."""
+
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="frictionlab",
+        description="Tire-road friction estimation workbench (Ahn, Peng & Tseng 2012) on CasADi.")
+    parser.add_argument("--version", action="version", version=f"frictionlab {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        module = importlib.import_module(f"frictionlab.commands.{name}")
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.handler(args) or EXIT_OK)
+    except (UserInputError, ConfigError, LogError) as exc:
+        print(f"frictionlab {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except FrictionlabFailure as exc:
+        print(f"frictionlab {args.command}: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print(f"frictionlab {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

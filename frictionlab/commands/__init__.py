@@ -1,0 +1,1 @@
+"""CLI subcommands: each module offers ``add_parser(subparsers)`` and ``run(args)``."""

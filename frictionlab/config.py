@@ -1,0 +1,590 @@
+"""YAML configuration layer: load, validate and save the parameter dataclasses.
+
+The records themselves live in :mod:`frictionlab.models.parameters`; this module only
+knows how to turn a YAML file into one of them (and back).  Validation is driven by
+the dataclass type hints and the field metadata declared there:
+
+``gt`` / ``ge`` / ``lt`` / ``le``
+    bounds of a number (also applied to every element of a ``tuple[float, ...]``),
+``choices``
+    allowed values of a string,
+``min_items`` / ``max_items``
+    length bounds of a ``tuple[X, ...]`` field,
+``free_mapping``
+    the field takes any mapping (stored read-only as :class:`types.MappingProxyType`)
+    or null,
+``unit`` / ``doc``
+    used in messages.
+
+A field with a default is optional.  After a record is built its
+``cross_field_problems()`` method (if any) is called and the first problem is raised.
+Every problem is reported as a :class:`ConfigError` naming the file and the dotted key,
+for example::
+
+    configs/vehicles/x.yaml: key 'tire.cp': must be > 0, got -3.0 (N/m^2)
+
+Notes
+-----
+Files are parsed with :func:`yaml.safe_load`, i.e. YAML 1.1: a number in exponent
+notation needs a dot and a signed exponent to be read as a number (``1.65e+6``, not
+``1.65e6``, which YAML 1.1 reads as a string).  Such strings are rejected with a hint
+instead of being converted silently.  Duplicate keys in a mapping, which PyYAML would
+silently resolve to the last value, are rejected as well.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import re
+import types
+import typing
+import uuid
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar, Union
+
+import yaml
+
+from frictionlab.models.parameters import ObserverGains, VehicleParameters
+
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
+
+    PathArg = str | os.PathLike[str] | Traversable
+    """A file: a path, or a packaged resource from :func:`importlib.resources.files`."""
+
+__all__ = [
+    "CONFIG_KINDS",
+    "ConfigError",
+    "available_configs",
+    "default_gains_path",
+    "default_vehicle_path",
+    "dump_dataclass",
+    "load_dataclass",
+    "load_gains",
+    "load_vehicle",
+    "resolve_config",
+    "save_yaml",
+]
+
+T = TypeVar("T")
+
+CONFIG_KINDS = ("vehicles", "gains", "simulator", "design", "estimator", "identification")
+"""Sub-folders of the packaged ``frictionlab.configs`` that :func:`resolve_config` knows."""
+
+DEFAULT_VEHICLE = "jaguar_s_type"
+"""Packaged vehicle of the paper (Table 1, Table 2)."""
+
+DEFAULT_GAINS = "paper_eq22"
+"""Packaged observer gains of the paper (Eq. 22)."""
+
+_NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+_YAML11_FLOAT_HINT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be loaded or fails validation.
+
+    Parameters
+    ----------
+    path : str
+        The file, as given by the caller.
+    key : str or None
+        Dotted key of the offending value (``"tire.cp"``,
+        ``"longitudinal.stiffness_map[1].K"``), or None for file-level problems.
+    message : str
+        What is wrong.
+
+    Attributes
+    ----------
+    path : str
+        As above.
+    key : str or None
+        As above.
+    message : str
+        The message without the file and key prefix.
+    """
+
+    def __init__(self, path: str, key: str | None, message: str) -> None:
+        self.path = path
+        self.key = key
+        self.message = message
+        where = f"{path}: key '{key}': " if key else f"{path}: "
+        super().__init__(where + message)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_dataclass(path: PathArg, cls: type[T], *, section: str | None = None) -> T:
+    """Load a YAML file into the frozen dataclass ``cls``, validating every value.
+
+    Parameters
+    ----------
+    path : str, os.PathLike or importlib.resources.abc.Traversable
+        The YAML file.
+    cls : type
+        A dataclass (fields typed ``float``, ``int``, ``str``, ``bool``, nested
+        dataclasses, ``tuple[X, ...]``, ``X | None`` or ``Any``).
+    section : str, optional
+        Build ``cls`` from this top-level key of the file instead of from the whole
+        file (other top-level keys are then ignored).  Error keys are prefixed with it.
+
+    Returns
+    -------
+    object
+        An instance of ``cls``.
+
+    Raises
+    ------
+    ConfigError
+        File missing or unreadable, not valid YAML, empty, top level not a mapping,
+        or any missing / unknown / mistyped / out-of-bounds value, or a failed
+        ``cross_field_problems()`` check.
+    """
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise TypeError(f"cls must be a dataclass type, got {cls!r}")
+    shown = str(path)
+    data = _read_yaml(path, shown)
+    prefix = ""
+    if section is not None:
+        if section not in data:
+            raise ConfigError(shown, section, "missing key")
+        data = data[section]
+        prefix = section
+    return _build(cls, data, _Ctx(shown), prefix)
+
+
+def _read_yaml(path: PathArg, shown: str) -> dict[Any, Any]:
+    res = Path(path) if isinstance(path, str | os.PathLike) else path
+    try:
+        text = res.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(shown, None, "file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(shown, None, "is a directory, not a YAML file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(shown, None, f"not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise ConfigError(shown, None, f"cannot read file ({exc.strerror or exc})") from None
+    try:
+        data = yaml.safe_load(text)
+        _check_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), shown, "")
+    except yaml.YAMLError as exc:
+        raise ConfigError(shown, None, _yaml_error_message(exc, text)) from None
+    if data is None:
+        raise ConfigError(shown, None, "file is empty (expected a mapping of keys)")
+    if not isinstance(data, dict):
+        raise ConfigError(shown, None,
+                          f"top level must be a mapping of keys, got {_kind(data)}")
+    return data
+
+
+def _yaml_error_message(exc: yaml.YAMLError, text: str) -> str:
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    if mark is None:
+        return f"not valid YAML: {problem}"
+    lines = text.splitlines()
+    source = lines[mark.line].strip() if 0 <= mark.line < len(lines) else ""
+    where = f"line {mark.line + 1}, column {mark.column + 1}"
+    shown_line = f" in line {source!r}" if source else ""
+    return f"not valid YAML at {where}: {problem}{shown_line}"
+
+
+def _check_duplicate_keys(node: yaml.Node | None, shown: str, key: str) -> None:
+    if isinstance(node, yaml.MappingNode):
+        seen: dict[str, int] = {}
+        for k_node, v_node in node.value:
+            name = str(k_node.value) if isinstance(k_node, yaml.ScalarNode) else "?"
+            sub = f"{key}.{name}" if key else name
+            line = k_node.start_mark.line + 1
+            if isinstance(k_node, yaml.ScalarNode) and name in seen:
+                raise ConfigError(shown, sub,
+                                  f"duplicate key (lines {seen[name]} and {line})")
+            seen[name] = line
+            _check_duplicate_keys(v_node, shown, sub)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _check_duplicate_keys(item, shown, f"{key}[{i}]")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Ctx:
+    path: str
+
+    def error(self, key: str, message: str) -> ConfigError:
+        return ConfigError(self.path, key or None, message)
+
+
+def _join(prefix: str, name: str) -> str:
+    return f"{prefix}.{name}" if prefix else name
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, int):
+        return f"integer {value}"
+    if isinstance(value, float):
+        return f"number {value!r}"
+    if isinstance(value, str):
+        return f"string {value!r}"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, list | tuple):
+        return "a list"
+    return type(value).__name__
+
+
+def _build(cls: type[T], data: Any, ctx: _Ctx, prefix: str) -> T:
+    if not isinstance(data, Mapping):
+        raise ctx.error(prefix, f"expected a mapping of keys, got {_kind(data)}")
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    names = [f.name for f in fields]
+    for k in data:
+        if k not in names:
+            close = difflib.get_close_matches(str(k), names, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ctx.error(_join(prefix, str(k)),
+                            f"unknown key '{k}' (expected one of: {', '.join(names)}){hint}")
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    for f in fields:
+        key = _join(prefix, f.name)
+        if f.name not in data:
+            if (f.default is dataclasses.MISSING
+                    and f.default_factory is dataclasses.MISSING):
+                raise ctx.error(key, f"missing key ({_describe(f.metadata)})")
+            continue
+        kwargs[f.name] = _convert(data[f.name], hints[f.name], f.metadata, ctx, key)
+    try:
+        obj = cls(**kwargs)
+    except (TypeError, ValueError) as exc:  # e.g. a __post_init__ check
+        raise ctx.error(prefix, str(exc)) from None
+    check = getattr(obj, "cross_field_problems", None)
+    if callable(check):
+        for sub, message in check():
+            raise ctx.error(_join(prefix, sub), message)
+    return obj
+
+
+def _describe(meta: Mapping[str, Any]) -> str:
+    parts = [str(meta[k]) for k in ("doc", "unit") if meta.get(k) and meta.get(k) != "-"]
+    return ", ".join(parts) if parts else "required"
+
+
+def _convert(value: Any, tp: Any, meta: Mapping[str, Any], ctx: _Ctx, key: str) -> Any:
+    if meta.get("free_mapping"):
+        if value is None:
+            return None
+        if not isinstance(value, Mapping):
+            raise ctx.error(key, f"expected a mapping or null, got {_kind(value)}")
+        return types.MappingProxyType(dict(value))
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (Union, types.UnionType) and type(None) in args:
+        if value is None:
+            return None
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) != 1:
+            raise TypeError(f"unsupported annotation {tp!r} for {key}")
+        return _convert(value, rest[0], meta, ctx, key)
+    if tp is Any:
+        return value
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        return _build(tp, value, ctx, key)
+    if origin is tuple:
+        return _convert_tuple(value, tp, args, meta, ctx, key)
+    if tp is float or tp is int:
+        return _convert_number(value, tp, meta, ctx, key)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ctx.error(key, f"expected true or false, got {_kind(value)}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ctx.error(key, f"expected a string, got {_kind(value)}")
+        choices = meta.get("choices")
+        if choices is not None and value not in choices:
+            raise ctx.error(key, f"must be one of: {', '.join(map(str, choices))}; "
+                                 f"got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {tp!r} for {key}")
+
+
+def _convert_tuple(value: Any, tp: Any, args: tuple[Any, ...], meta: Mapping[str, Any],
+                   ctx: _Ctx, key: str) -> tuple[Any, ...]:
+    if len(args) != 2 or args[1] is not Ellipsis:
+        raise TypeError(f"unsupported annotation {tp!r} for {key}: use tuple[X, ...]")
+    if not isinstance(value, list):
+        raise ctx.error(key, f"expected a list, got {_kind(value)}")
+    lo, hi = meta.get("min_items"), meta.get("max_items")
+    if lo is not None and len(value) < lo:
+        raise ctx.error(key, f"must have at least {lo} item(s), got {len(value)}")
+    if hi is not None and len(value) > hi:
+        raise ctx.error(key, f"must have at most {hi} item(s), got {len(value)}")
+    item_meta = {k: v for k, v in meta.items() if k not in ("min_items", "max_items")}
+    return tuple(_convert(item, args[0], item_meta, ctx, f"{key}[{i}]")
+                 for i, item in enumerate(value))
+
+
+_BOUNDS = (
+    ("gt", ">", lambda v, b: v > b),
+    ("ge", ">=", lambda v, b: v >= b),
+    ("lt", "<", lambda v, b: v < b),
+    ("le", "<=", lambda v, b: v <= b),
+)
+
+
+def _convert_number(value: Any, tp: type, meta: Mapping[str, Any], ctx: _Ctx,
+                    key: str) -> float | int:
+    unit = meta.get("unit")
+    unit_txt = f" ({unit})" if unit and unit != "-" else ""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        hint = ""
+        if isinstance(value, str) and _YAML11_FLOAT_HINT_RE.match(value.strip()):
+            hint = (" (YAML 1.1 reads exponent notation without a dot and a signed "
+                    "exponent as a string: write e.g. 1.65e+6 or 1650000.0)")
+        what = "an integer" if tp is int else "a number"
+        raise ctx.error(key, f"expected {what}{unit_txt}, got {_kind(value)}{hint}")
+    if tp is int:
+        if not isinstance(value, int):
+            raise ctx.error(key, f"expected an integer{unit_txt}, got {_kind(value)}")
+        num: float | int = value
+    else:
+        num = float(value)
+        if not math.isfinite(num):
+            raise ctx.error(key, f"must be a finite number{unit_txt}, got {num!r}")
+    for name, op, ok in _BOUNDS:
+        bound = meta.get(name)
+        if bound is not None and not ok(num, bound):
+            raise ctx.error(key, f"must be {op} {bound:g}, got {num!r}{unit_txt}")
+    return num
+
+
+# ------------------------------------------------------------------ packaged files
+
+
+def _packaged(kind: str) -> Traversable:
+    if kind not in CONFIG_KINDS:
+        raise ValueError(f"kind must be one of {CONFIG_KINDS}, got {kind!r}")
+    return resources.files("frictionlab.configs") / kind
+
+
+def available_configs(kind: str) -> list[str]:
+    """Names of the packaged configuration files of one kind.
+
+    Parameters
+    ----------
+    kind : {'vehicles', 'gains'}
+        Sub-folder of ``frictionlab.configs``.
+
+    Returns
+    -------
+    list of str
+        Sorted file names without the ``.yaml`` suffix.
+    """
+    folder = _packaged(kind)
+    if not folder.is_dir():
+        return []
+    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir()
+                  if p.is_file() and p.name.endswith(".yaml"))
+
+
+def resolve_config(name_or_path: PathArg, kind: str) -> Path | Traversable:
+    """Turn a user argument into a configuration file: a path or a packaged name.
+
+    Parameters
+    ----------
+    name_or_path : str, os.PathLike or Traversable
+        An existing file, or the name of a packaged file (``"jaguar_s_type"``, with or
+        without ``.yaml``).  An existing file takes precedence over a packaged name.
+    kind : {'vehicles', 'gains'}
+        Which packaged folder a name refers to.
+
+    Returns
+    -------
+    pathlib.Path or Traversable
+        The file to pass to :func:`load_dataclass`.  A path that is not a bare name is
+        returned unchanged even if it does not exist, so that loading reports
+        "file not found" for it.
+
+    Raises
+    ------
+    ConfigError
+        A bare name that is neither an existing file nor a packaged configuration.
+    ValueError
+        ``kind`` is not one of :data:`CONFIG_KINDS`.
+    """
+    folder = _packaged(kind)
+    if not isinstance(name_or_path, str | os.PathLike):
+        return name_or_path  # already a packaged resource
+    text = os.fspath(name_or_path)
+    path = Path(text)
+    if path.is_file():
+        return path
+    if isinstance(name_or_path, str) and _NAME_RE.fullmatch(text):
+        stem = text.removesuffix(".yaml")
+        candidate = folder / f"{stem}.yaml"
+        if candidate.is_file():
+            return candidate
+        known = ", ".join(available_configs(kind)) or "none"
+        raise ConfigError(text, None, f"no such file, and no packaged {kind} "
+                                      f"configuration of that name (packaged: {known})")
+    return path
+
+
+def default_vehicle_path() -> Path | Traversable:
+    """The packaged vehicle of the paper, ``configs/vehicles/jaguar_s_type.yaml``."""
+    return _packaged("vehicles") / f"{DEFAULT_VEHICLE}.yaml"
+
+
+def default_gains_path() -> Path | Traversable:
+    """The packaged observer gains of the paper, ``configs/gains/paper_eq22.yaml``."""
+    return _packaged("gains") / f"{DEFAULT_GAINS}.yaml"
+
+
+def load_vehicle(path: PathArg | None = None) -> VehicleParameters:
+    """Load a vehicle file (``configs/vehicles/*.yaml``).
+
+    Parameters
+    ----------
+    path : str, os.PathLike or Traversable, optional
+        A file or the name of a packaged vehicle (see :func:`resolve_config`);
+        default: :func:`default_vehicle_path`.
+
+    Returns
+    -------
+    VehicleParameters
+
+    Raises
+    ------
+    ConfigError
+        See :func:`load_dataclass`.
+    """
+    src = default_vehicle_path() if path is None else resolve_config(path, "vehicles")
+    return load_dataclass(src, VehicleParameters)
+
+
+def load_gains(path: PathArg | None = None) -> ObserverGains:
+    """Load an observer-gains file (``configs/gains/*.yaml``).
+
+    Parameters
+    ----------
+    path : str, os.PathLike or Traversable, optional
+        A file or the name of a packaged gains file (see :func:`resolve_config`);
+        default: :func:`default_gains_path`.
+
+    Returns
+    -------
+    ObserverGains
+
+    Raises
+    ------
+    ConfigError
+        See :func:`load_dataclass`.
+    """
+    src = default_gains_path() if path is None else resolve_config(path, "gains")
+    return load_dataclass(src, ObserverGains)
+
+
+# ------------------------------------------------------------------------- saving
+
+
+def dump_dataclass(obj: Any) -> dict[str, Any]:
+    """Convert a dataclass instance to plain data for :func:`yaml.safe_dump`.
+
+    Nested dataclasses become dicts, tuples become lists, mappings (including
+    :class:`types.MappingProxyType`) become dicts; optional fields (those with a
+    default) whose value is None are omitted.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+
+    Returns
+    -------
+    dict
+        Keys in field order; loading the saved file gives back an equal record.
+    """
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        raise TypeError(f"expected a dataclass instance, got {type(obj).__name__}")
+    return typing.cast(dict[str, Any], _plain(obj))
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(value):
+            v = getattr(value, f.name)
+            optional = (f.default is not dataclasses.MISSING
+                        or f.default_factory is not dataclasses.MISSING)
+            if v is None and optional:
+                continue
+            out[f.name] = _plain(v)
+        return out
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, float | int | str | bool) or value is None:
+        return value
+    if hasattr(value, "item") and callable(value.item):  # numpy scalar
+        return _plain(value.item())
+    if hasattr(value, "tolist") and callable(value.tolist):  # numpy array
+        return _plain(value.tolist())
+    raise TypeError(f"cannot write a {type(value).__name__} to YAML")
+
+
+def save_yaml(obj: Any, path: str | os.PathLike[str], *, header: str | None = None) -> Path:
+    """Write a dataclass instance or a mapping to a YAML file, atomically.
+
+    The text goes to a temporary file in the target directory, which then replaces
+    the target with :func:`os.replace`; readers never see a half-written file.
+
+    Parameters
+    ----------
+    obj : dataclass instance or mapping
+        Converted with :func:`dump_dataclass` (mappings element-wise alike).
+    path : str or os.PathLike
+        The target file; its directory must exist.
+    header : str, optional
+        Comment text written at the top of the file, each line prefixed with ``# ``.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        data: Any = dump_dataclass(obj)
+    elif isinstance(obj, Mapping):
+        data = _plain(obj)
+    else:
+        raise TypeError(f"expected a dataclass instance or a mapping, "
+                        f"got {type(obj).__name__}")
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False,
+                          allow_unicode=True)
+    if header:
+        text = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines()) + text
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
+    # os.open with 0o666 lets the umask decide the mode, like a normal open().
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return target

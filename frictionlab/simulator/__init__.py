@@ -1,0 +1,1 @@
+"""Maneuver simulator: truth model, scenarios and sensor layer."""

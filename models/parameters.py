@@ -1,0 +1,229 @@
+"""Physical parameter records shared by all stages (pure data, SI units).
+
+The YAML loader in :mod:`frictionlab.config` builds these frozen dataclasses and
+validates them against the field metadata declared here (unit, bounds, choices),
+so that the stages depend only on this module and never on the configuration
+layer above them.
+
+Metadata keys understood by the loader:
+
+``unit``
+    SI unit, for messages and documentation.
+``gt`` / ``ge`` / ``lt`` / ``le``
+    Strict / non-strict bounds of a numeric value.
+``choices``
+    Allowed values of a string.
+``doc``
+    One-line meaning, used in ``docs/configs.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+GRAVITY = 9.81
+"""Standard gravity [m/s^2] used by every model."""
+
+
+def _num(unit: str, doc: str, **bounds: float) -> Any:
+    return field(metadata={"unit": unit, "doc": doc, **bounds})
+
+
+@dataclass(frozen=True)
+class TireParameters:
+    """Brush tire parameters (Eq. 4, Table 1)."""
+
+    cp: float = _num("N/m^2", "tread stiffness per unit length (Eq. 4)", gt=0.0)
+    l: float = _num("m", "half contact-patch length (Eq. 4)", gt=0.0, lt=1.0)  # noqa: E741
+
+    @property
+    def cornering_stiffness(self) -> float:
+        """Pure-slip cornering stiffness of one tire, ``2 cp l^2`` [N/rad] (Eq. 4)."""
+        return 2.0 * self.cp * self.l**2
+
+
+@dataclass(frozen=True)
+class SteeringParameters:
+    """Steering system referred to the kingpin axis (Eq. 5, Table 1)."""
+
+    J_eff: float = _num("kg m^2", "effective rotational inertia (Eq. 5)", gt=0.0)
+    b_eff: float = _num("N m s/rad", "effective viscous damping (Eq. 5)", ge=0.0)
+    k: float = _num("N m/rad", "jack-up moment coefficient (Eq. 5)", ge=0.0)
+    coulomb_friction: float = _num("N m", "Coulomb friction torque tau_f (Eq. 5)", ge=0.0)
+
+
+@dataclass(frozen=True)
+class StiffnessPoint:
+    """One entry of the longitudinal stiffness-friction map (Table 2)."""
+
+    mu: float = _num("-", "road friction coefficient of the surface", gt=0.0, le=2.0)
+    K: float = _num("N", "longitudinal slip stiffness of one tire (Eq. 29)", gt=0.0)
+
+
+@dataclass(frozen=True)
+class LongitudinalParameters:
+    """Longitudinal resistances and the K(mu) map (Eqs. 27-30, Table 2)."""
+
+    rolling_resistance: float = _num("-", "rolling resistance coefficient f_r (R = f_r Fz)",
+                                     ge=0.0, lt=0.2)
+    drag_area: float = _num("m^2", "aerodynamic drag area Cd A (Eq. 28)", ge=0.0, lt=20.0)
+    air_density: float = _num("kg/m^3", "air density rho (Eq. 28)", gt=0.0, lt=5.0)
+    stiffness_map: tuple[StiffnessPoint, ...] = field(
+        metadata={"doc": "K(mu) map, strictly increasing in mu (Table 2)", "min_items": 1})
+
+    def drag_force(self, vx: float) -> float:
+        """Aerodynamic drag ``rho Cd A vx^2 / 2`` [N] (Eq. 28)."""
+        return 0.5 * self.air_density * self.drag_area * vx * abs(vx)
+
+
+@dataclass(frozen=True)
+class VehicleParameters:
+    """A whole vehicle file (pinned keys of ``configs/vehicles/*.yaml``)."""
+
+    name: str = field(metadata={"doc": "vehicle name"})
+    mass: float = _num("kg", "vehicle mass m", gt=0.0)
+    yaw_inertia: float = _num("kg m^2", "yaw moment of inertia Iz", gt=0.0)
+    a: float = _num("m", "CG to front axle distance", gt=0.0)
+    b: float = _num("m", "CG to rear axle distance", gt=0.0)
+    track: float = _num("m", "track width w (Eq. 35)", gt=0.0)
+    wheel_radius: float = _num("m", "effective rolling radius R", gt=0.0, lt=2.0)
+    drive: str = field(metadata={"doc": "driven axle", "choices": ("rear", "front", "all")})
+    cg_height: float = _num("m", "CG height above ground", ge=0.0, lt=5.0)
+    tire: TireParameters = field(metadata={"doc": "Brush tire (Eq. 4)"})
+    steering: SteeringParameters = field(metadata={"doc": "steering system (Eq. 5)"})
+    longitudinal: LongitudinalParameters = field(metadata={"doc": "longitudinal (Eqs. 27-33)"})
+
+    def cross_field_problems(self) -> list[tuple[str, str]]:
+        """Checks that involve several fields, as ``(key, message)`` pairs."""
+        problems: list[tuple[str, str]] = []
+        if not self.a + self.b > 0:
+            problems.append(("a", f"a + b = {self.a + self.b} must be > 0 (wheelbase)"))
+        mus = [p.mu for p in self.longitudinal.stiffness_map]
+        if any(m2 <= m1 for m1, m2 in zip(mus, mus[1:], strict=False)):
+            problems.append(("longitudinal.stiffness_map",
+                             f"mu values {mus} must be strictly increasing"))
+        return problems
+
+    @property
+    def wheelbase(self) -> float:
+        """``a + b`` [m]."""
+        return self.a + self.b
+
+    @property
+    def Fz_front(self) -> float:  # noqa: N802 - paper symbol
+        """Static normal load of one front tire, ``m g b / (2 (a+b))`` [N] (Sec. 1)."""
+        return self.mass * GRAVITY * self.b / (2.0 * self.wheelbase)
+
+    @property
+    def Fz_rear(self) -> float:  # noqa: N802 - paper symbol
+        """Static normal load of one rear tire, ``m g a / (2 (a+b))`` [N] (Sec. 1)."""
+        return self.mass * GRAVITY * self.a / (2.0 * self.wheelbase)
+
+    def slip_angle_at_saturation(self, mu: float, axle: str = "front") -> float:
+        """Pure-slip saturation angle ``atan(3 mu Fz / (2 cp l^2))`` [rad] (Eq. 23)."""
+        Fz = self.Fz_front if axle == "front" else self.Fz_rear
+        return math.atan(3.0 * mu * Fz / self.tire.cornering_stiffness)
+
+
+L1_FORMS = ("plain", "ratio", "split", "product")
+"""Readings of the l1 gain of Eq. 16 (see EQUATIONS.md section 4)."""
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Gain family of Eq. 16 (pinned keys of ``configs/gains/*.yaml``)."""
+
+    p1: float = _num("-", "Lyapunov weight P = diag(p1, 1) (Eq. 16)", gt=0.0)
+    k1: float = _num("-", "gain factor of l1 (Eq. 16)", gt=0.0)
+    k2: float = _num("-", "gain factor of l2 (Eq. 16)", gt=0.0)
+    k3: float = _num("-", "gain factor of l3 (Eq. 16)", gt=0.0)
+    k4: float = _num("-", "gain factor of l4 (Eq. 16)", gt=0.0)
+    l1_form: str = field(metadata={"doc": "reading of l1 in Eq. 16", "choices": L1_FORMS})
+    metrics: Any = field(default=None, metadata={
+        "doc": "optional: RS fractions written by `frictionlab design` (mapping str -> float)",
+        "free_mapping": True})
+    design: Any = field(default=None, metadata={
+        "doc": "optional: design settings used (free-form provenance record)",
+        "free_mapping": True})
+
+
+_FLAT_FIELDS = ("mass", "yaw_inertia", "a", "b", "track", "wheel_radius", "cg_height",
+                "cp", "l", "J_eff", "b_eff", "k", "coulomb_friction",
+                "rolling_resistance", "drag_area", "air_density")
+
+
+@dataclass(frozen=True)
+class ModelParameters:
+    """Flat view of the numeric vehicle parameters the symbolic models consume.
+
+    Each attribute is a float or a CasADi symbol/expression, so the same model
+    builder serves simulation (floats), identification (some attributes
+    replaced by decision variables, see :meth:`with_symbols`) and code
+    generation.  Units as in :class:`VehicleParameters`.
+    """
+
+    mass: Any
+    yaw_inertia: Any
+    a: Any
+    b: Any
+    track: Any
+    wheel_radius: Any
+    cg_height: Any
+    cp: Any
+    l: Any  # noqa: E741 - paper symbol
+    J_eff: Any
+    b_eff: Any
+    k: Any
+    coulomb_friction: Any
+    rolling_resistance: Any
+    drag_area: Any
+    air_density: Any
+
+    @classmethod
+    def from_vehicle(cls, veh: VehicleParameters) -> ModelParameters:
+        """Flatten a :class:`VehicleParameters` record."""
+        return cls(mass=veh.mass, yaw_inertia=veh.yaw_inertia, a=veh.a, b=veh.b,
+                   track=veh.track, wheel_radius=veh.wheel_radius, cg_height=veh.cg_height,
+                   cp=veh.tire.cp, l=veh.tire.l, J_eff=veh.steering.J_eff,
+                   b_eff=veh.steering.b_eff, k=veh.steering.k,
+                   coulomb_friction=veh.steering.coulomb_friction,
+                   rolling_resistance=veh.longitudinal.rolling_resistance,
+                   drag_area=veh.longitudinal.drag_area,
+                   air_density=veh.longitudinal.air_density)
+
+    @staticmethod
+    def names() -> tuple[str, ...]:
+        """Attribute names, in a fixed order."""
+        return _FLAT_FIELDS
+
+    def with_symbols(self, names: tuple[str, ...] | list[str], sym_type: Any = None):
+        """Replace the named attributes by fresh CasADi symbols.
+
+        Returns
+        -------
+        (ModelParameters, casadi.SX or casadi.MX)
+            The parameter view and the column vector of the new symbols, in the
+            order of ``names``.
+        """
+        import casadi as ca
+
+        sym_type = ca.SX if sym_type is None else sym_type
+        unknown = [n for n in names if n not in _FLAT_FIELDS]
+        if unknown:
+            raise KeyError(f"unknown model parameter(s) {unknown}; known: {_FLAT_FIELDS}")
+        symbols = [sym_type.sym(n) for n in names]
+        values = {n: getattr(self, n) for n in _FLAT_FIELDS}
+        values.update(dict(zip(names, symbols, strict=True)))
+        return ModelParameters(**values), (ca.vertcat(*symbols) if symbols else sym_type(0, 1))
+
+    @property
+    def Fz_front(self) -> Any:  # noqa: N802
+        """Static load of one front tire ``m g b / (2 (a+b))`` [N]."""
+        return self.mass * GRAVITY * self.b / (2.0 * (self.a + self.b))
+
+    @property
+    def Fz_rear(self) -> Any:  # noqa: N802
+        """Static load of one rear tire ``m g a / (2 (a+b))`` [N]."""
+        return self.mass * GRAVITY * self.a / (2.0 * (self.a + self.b))

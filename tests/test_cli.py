@@ -1,0 +1,101 @@
+"""CLI tests: the installed entry point, subcommands, exit codes and error messages."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from frictionlab.cli import main
+from frictionlab.logs import read_log
+
+
+def _exe() -> list[str]:
+    found = shutil.which("frictionlab")
+    if found is None:
+        pytest.fail("the console script 'frictionlab' is not installed (pip install -e .)")
+    return [found]
+
+
+def test_installed_entry_point_prints_help():
+    out = subprocess.run(_exe() + ["--help"], capture_output=True, text=True, check=False)
+    assert out.returncode == 0
+    assert "simulate" in out.stdout and "run" in out.stdout
+
+
+def test_version():
+    out = subprocess.run(_exe() + ["--version"], capture_output=True, text=True, check=False)
+    assert out.returncode == 0
+    assert out.stdout.startswith("frictionlab ")
+
+
+def test_no_command_is_a_usage_error(capsys):
+    assert main([]) == 2
+
+
+def test_simulate_list(capsys):
+    assert main(["simulate", "--list"]) == 0
+    listed = capsys.readouterr().out
+    for name in ("steady_state", "steering_transient", "straight_accel_concrete",
+                 "straight_accel_snow", "straight_accel_ice", "wheel_spin", "daily_driving",
+                 "lateral_excitation", "combined"):
+        assert name in listed
+
+
+@pytest.mark.parametrize("ext", [".csv", ".parquet"])
+def test_simulate_writes_a_readable_log(tmp_path, ext):
+    out = tmp_path / f"d{ext}"
+    png = tmp_path / "d.png"
+    assert main(["simulate", "--scenario", "combined", "--out", str(out),
+                 "--plot", str(png)]) == 0
+    log = read_log(out, require=("lateral", "longitudinal"))
+    assert log.n_samples == 2801
+    assert png.stat().st_size > 10_000
+
+
+def test_unknown_scenario_is_a_clear_usage_error(tmp_path):
+    out = subprocess.run(_exe() + ["simulate", "--scenario", "nope", "--out",
+                                   str(tmp_path / "x.csv")],
+                         capture_output=True, text=True, check=False)
+    assert out.returncode == 2
+    assert "unknown scenario 'nope'" in out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_bad_vehicle_config_names_file_and_key(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    text = (sys.modules["frictionlab.config"].default_vehicle_path().read_text()
+            .replace("mass: 2050", "mass: -2050"))
+    bad.write_text(text)
+    out = subprocess.run(_exe() + ["simulate", "--vehicle", str(bad), "--scenario", "combined",
+                                   "--out", str(tmp_path / "x.csv")],
+                         capture_output=True, text=True, check=False)
+    assert out.returncode == 2, out.stderr
+    assert "bad.yaml" in out.stderr and "'mass'" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_bad_output_extension(tmp_path):
+    assert main(["simulate", "--scenario", "combined", "--out", str(tmp_path / "x.txt")]) == 2
+
+
+def test_run_quick_writes_the_run_folder(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "--quick", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    names = [s["scenario"] for s in summary["scenarios"]]
+    assert "daily_driving" in names
+    for name in names:
+        assert (out / "logs" / f"{name}.csv").exists()
+        assert (out / "plots" / f"{name}.png").exists()
+    report = (out / "report.md").read_text()
+    assert "daily_driving" in report
+    assert (out / "configs" / "vehicle.yaml").exists()
+    # the numbers in the report come from the run: the daily-driving statistics
+    daily = next(s for s in summary["scenarios"] if s["scenario"] == "daily_driving")
+    assert 0.1 < daily["max_abs_ay_over_mu_g"] < 1.0
+    assert f"{daily['max_abs_ay_over_mu_g']:.2f}" in report
