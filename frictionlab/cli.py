@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import logging
 import sys
 from collections.abc import Sequence
@@ -19,8 +20,9 @@ from frictionlab.config import ConfigError
 from frictionlab.errors import FrictionlabFailure, UserInputError
 from frictionlab.logs import LogError
 
-COMMANDS = ("simulate", "run")
-"""Subcommand modules under :mod:`frictionlab.commands`, in help order."""
+COMMANDS = ("simulate", "identify", "design", "codegen", "estimate", "evaluate", "inspect", "run")
+"""Subcommand modules under :mod:`frictionlab.commands`, in help order.  A name whose
+module does not exist (yet) is skipped: a command appears when its issue lands."""
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -34,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
+        if importlib.util.find_spec(f"frictionlab.commands.{name}") is None:
+            continue
         module = importlib.import_module(f"frictionlab.commands.{name}")
         module.add_parser(sub)
     return parser

@@ -23,6 +23,10 @@ from frictionlab.simulator import profiles as pf
 SURFACE_MU = {"concrete": 0.925, "snow": 0.375, "ice": 0.175}
 """Friction of the test surfaces: middle of the Table 2 ranges."""
 
+SLALOM_AY = 0.85
+"""Steady-state lateral acceleration [mu g] whose steer amplitude the slalom uses: at
+0.4 Hz the car responds with about 0.45-0.55 mu g peaks (the yaw response attenuates)."""
+
 Profile = Callable[[ca.SX], ca.SX]
 
 
@@ -90,8 +94,9 @@ def steer_for_lateral_acceleration(veh: VehicleParameters, mu: float, vx: float,
 def _steady_state(veh: VehicleParameters) -> Scenario:
     mu = SURFACE_MU["concrete"]
     speeds = (14.0, 22.0)
-    # At 22 m/s the RWD car spins near the limit (no stability control): stop at 0.7.
-    levels_at = {14.0: (0.15, 0.3, 0.45, 0.6, 0.75, 0.85), 22.0: (0.1, 0.2, 0.3, 0.45, 0.6, 0.7)}
+    # Near the limit the RWD car spins (no stability control), the more so with soft
+    # tires: stop at 0.8 mu g at 14 m/s and 0.65 mu g at 22 m/s.
+    levels_at = {14.0: (0.15, 0.3, 0.45, 0.6, 0.7, 0.8), 22.0: (0.1, 0.2, 0.3, 0.4, 0.5, 0.65)}
     hold, ramp, settle = 3.0, 1.0, 6.0
     times, deltas = [0.0], [0.0]
     vt, vv = [0.0], [speeds[0]]
@@ -116,7 +121,7 @@ def _steady_state(veh: VehicleParameters) -> Scenario:
     duration = t
     return Scenario(
         "steady_state",
-        "steady-state cornering: held steer steps up to 0.85 mu g (14 m/s) and 0.7 mu g "
+        "steady-state cornering: held steer steps up to 0.8 mu g (14 m/s) and 0.65 mu g "
         "(22 m/s), both directions, on concrete (tire identification)",
         duration, speeds[0], (0.0,), (mu,),
         steer=lambda tt: pf.piecewise_linear(tt, times, deltas),
@@ -209,13 +214,14 @@ def _daily_driving(veh: VehicleParameters) -> Scenario:
     v = 16.0
     for i in range(len(surfaces)):
         t0 = i * patch_len
-        # lane change soon after the surface change, then a mild throttle pulse
-        lanes.append((t0 + 1.0, 4.0))
-        lanes.append((t0 + 10.0, 4.0))
+        # a mild throttle pulse just after the surface change, then two slight lane
+        # changes and a lift-off coast before the next surface
         accel = 0.6 if surfaces[i] != "ice" else 0.15
-        t_knots += [t0 + 6.0, t0 + 9.0]
+        t_knots += [t0 + 0.5, t0 + 3.5]
         v_knots += [v, v + 3.0 * accel]
         v += 3.0 * accel
+        lanes.append((t0 + 4.5, 4.0))
+        lanes.append((t0 + 10.0, 4.0))
         coast_windows.append((t0 + 15.0, t0 + 17.0))
         t_knots.append(t0 + 15.0)
         v_knots.append(v)
@@ -245,7 +251,7 @@ def _lateral_excitation(veh: VehicleParameters) -> Scenario:
     patch_len, v = 15.0, 18.0
     starts = tuple(v * patch_len * i for i in range(len(surfaces)))
     # The driver adapts the slalom amplitude to the surface about 1.5 s after a change.
-    amps = [steer_for_lateral_acceleration(veh, mu, v, 0.5 * mu * GRAVITY) for mu in mus]
+    amps = [steer_for_lateral_acceleration(veh, mu, v, SLALOM_AY * mu * GRAVITY) for mu in mus]
     a_t, a_v = [0.0], [amps[0]]
     for i in range(1, len(surfaces)):
         a_t += [patch_len * i + 0.5, patch_len * i + 2.0]
@@ -294,7 +300,7 @@ _BUILDERS: dict[str, Callable[[VehicleParameters], Scenario]] = {
 }
 
 _DESCRIPTIONS = {
-    "steady_state": "steady-state cornering steps up to 0.85 mu g at 14 and 22 m/s (tire id)",
+    "steady_state": "steady-state cornering steps up to 0.8 mu g at 14 and 22 m/s (tire id)",
     "steering_transient": "chirp + multisine steering rich in delta_dot, delta_ddot (steering id)",
     "straight_accel_concrete": "gentle straight acceleration on concrete, slip ~1 % (K id)",
     "straight_accel_snow": "gentle straight acceleration on snow, slip ~1 % (K id)",

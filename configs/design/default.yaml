@@ -1,0 +1,45 @@
+# Default observer design (frictionlab design): Eqs. (14)-(16), paper Sec. 2.2.1-2.2.2.
+# Numbers with an exponent need a dot and a signed exponent (1.0e-9); see docs/design.md.
+l1_form: plain        # reading of l1 in Eq. (16), EQUATIONS.md sec. 4 default
+mu_max: 1.0           # [-] mu range (0, mu_max] (paper)
+d_factor: 0.01        # d = 0.01 ||P||_2 (paper)
+eps1_factor: 0.15     # eps1 = 0.15 eps_max (paper)
+eps2_factor: 0.5      # eps2 = 0.5 eps_max (paper)
+mu_hat_min: 0.02      # [-] errors with mu_hat below this are not sampled (model undefined)
+grid:                 # optimisation grid (paper's Fig. 7 axes)
+  n_alpha_f: 11       # alpha_f / alpha_f,sl(mu) on [-1, 1]
+  n_alpha_r: 11       # alpha_r / alpha_r,sl(mu) on [-1, 1]
+  n_mu: 5             # mu = mu_max (1..n)/n
+  vx: [12.0, 25.0]    # [m/s]
+  delta: [0.0]        # [rad]
+validation_grid:      # finer grid of the reported RS fractions
+  n_alpha_f: 21
+  n_alpha_r: 21
+  n_mu: 10
+  vx: [10.0, 20.0, 30.0]
+  delta: [0.0]
+annulus:              # error samples on the box |e1| <= alpha_f,sl, |e2| <= mu_max
+  n_e1: 9
+  n_e2: 9
+  band: 0.003         # smooth annulus edges of the surrogate (units of e'Pe/eps_max^2)
+validation_annulus:
+  n_e1: 13
+  n_e2: 13
+  band: 0.003
+uncertainty:          # Psi, Theta: lower / upper bound tire curves (Fig. 6) and a mass band
+  cp_scale: [0.8, 1.2]    # +-20 % tread stiffness (EQUATIONS.md suggestion)
+  mu_scale: [0.95, 1.05]  # +-5 % friction-curve scale (peak force, sliding angle)
+  mass_scale: [0.95, 1.05]  # +-5 % mass
+  members: bounds
+search:
+  solver: sqpmethod
+  max_iter: 25
+  max_pole: 1000.0    # [1/s] stiffness cap on A - LC for the selected iterate
+  log10_lower: -11.0
+  log10_upper: 3.0
+  p1_log10_range: [0.0, 3.0]  # p1 in [1, 1000]: keeps P = diag(p1, 1) non-degenerate
+  temperature: 0.25   # [1/s] logistic width on the normalised Lyapunov margin
+  starts: [paper, unit]
+  n_random_starts: 0
+  seed: 0
+  paper_gains: paper_eq22

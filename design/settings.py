@@ -1,0 +1,174 @@
+"""Settings of the observer design (Eqs. 14-16, 22): frozen dataclasses loaded from YAML.
+
+Loaded from ``configs/design/*.yaml`` with
+``frictionlab.config.load_dataclass(path, DesignSettings)``, which validates every
+value against the field metadata declared here (``unit``, bounds, ``choices``), in the
+style of :mod:`frictionlab.models.parameters`.  See ``docs/design.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from frictionlab.models.parameters import L1_FORMS
+
+MEMBER_MODES = ("bounds", "corners")
+"""How the uncertainty set is enumerated (see :class:`UncertaintySettings`)."""
+
+SOLVERS = ("sqpmethod", "ipopt")
+"""NLP solvers of the gain search (Eq. 15)."""
+
+NAMED_STARTS = ("paper", "unit")
+"""Named start points of the gain search: Eq. 22 gains and ``p1 = k1..k4 = 1``."""
+
+
+def _num(unit: str, doc: str, **bounds: float) -> Any:
+    return field(metadata={"unit": unit, "doc": doc, **bounds})
+
+
+def _opt(default: Any, unit: str, doc: str, **bounds: float) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc, **bounds})
+
+
+@dataclass(frozen=True)
+class GridSettings:
+    """Grid of operating points ``(z, u)`` on which RS (Eq. 14) is measured.
+
+    The paper's parametrisation (Fig. 7, Eq. 23): normalised slip angles
+    ``alpha_f / alpha_f,sl(mu)`` and ``alpha_r / alpha_r,sl(mu)`` in [-1, 1], the
+    friction coefficient in ``(0, mu_max]``, the speed and the steer angle; the yaw
+    rate follows from ``alpha_r = alpha_f - (a+b) r / vx + delta``.
+    """
+
+    n_alpha_f: int = _num("-", "points of alpha_f/alpha_f,sl on [-1, 1]", ge=2, le=401)
+    n_alpha_r: int = _num("-", "points of alpha_r/alpha_r,sl on [-1, 1]", ge=2, le=401)
+    n_mu: int = _num("-", "points of mu on (0, mu_max]: mu_max (1..n)/n", ge=1, le=200)
+    vx: tuple[float, ...] = field(metadata={"unit": "m/s", "doc": "speeds", "gt": 1.0,
+                                            "lt": 100.0, "min_items": 1})
+    delta: tuple[float, ...] = field(metadata={"unit": "rad", "doc": "road-wheel steer angles",
+                                               "ge": -0.6, "le": 0.6, "min_items": 1})
+    delta_dot: tuple[float, ...] = field(
+        default=(0.0,), metadata={"unit": "rad/s", "doc": "steer rates (cancel in the error "
+                                  "dynamics of Eq. 21; kept for completeness)",
+                                  "ge": -5.0, "le": 5.0, "min_items": 1})
+
+    @property
+    def size(self) -> int:
+        """Number of operating points."""
+        return (self.n_alpha_f * self.n_alpha_r * self.n_mu * len(self.vx) * len(self.delta)
+                * len(self.delta_dot))
+
+
+@dataclass(frozen=True)
+class AnnulusSettings:
+    """Error samples of ``D(eps1, eps2) = {eps1^2 < e'Pe < eps2^2}`` (Eq. 14).
+
+    A uniform grid of the paper's error box ``|e1| <= alpha_f,sl(mu_max)``,
+    ``|e2| <= mu_max`` (Sec. 2.2.2); a sample belongs to D for the gains at hand iff
+    its ``e'Pe`` lies in the annulus.  The grid does not move with ``p1``.
+    """
+
+    n_e1: int = _num("-", "samples of e1 on [-alpha_f,sl, alpha_f,sl]", ge=2, le=201)
+    n_e2: int = _num("-", "samples of e2 on [-mu_max, mu_max]", ge=2, le=201)
+    band: float = _opt(0.02, "-", "width of the smooth annulus edges of the surrogate, "
+                       "in units of e'Pe / eps_max^2", gt=0.0, lt=1.0)
+
+
+@dataclass(frozen=True)
+class UncertaintySettings:
+    """Plant uncertainty sets Psi, Theta (Eq. 13-14; paper Fig. 6 and Sec. 2.2.2).
+
+    The true tire is the Brush tire with tread stiffness ``cp_scale * cp`` and friction
+    curve ``mu_scale * mu`` (peak force and sliding angle of the curve scaled), on a
+    vehicle of mass ``mass_scale * m`` (which enters f and the measurement m a_y,
+    computed with the nominal mass).  ``bounds``: nominal plus the lower and the
+    upper bound tire curve (both scales at their low / high end), each with both
+    ends of the mass band; ``corners``: nominal plus every corner of the box.
+    """
+
+    cp_scale: tuple[float, ...] = field(metadata={
+        "unit": "-", "doc": "(low, high) scale of cp", "gt": 0.0, "lt": 10.0,
+        "min_items": 2, "max_items": 2})
+    mu_scale: tuple[float, ...] = field(metadata={
+        "unit": "-", "doc": "(low, high) scale of the friction curve", "gt": 0.0, "lt": 10.0,
+        "min_items": 2, "max_items": 2})
+    mass_scale: tuple[float, ...] = field(metadata={
+        "unit": "-", "doc": "(low, high) scale of the mass", "gt": 0.0, "lt": 10.0,
+        "min_items": 2, "max_items": 2})
+    members: str = field(default="bounds", metadata={
+        "doc": "enumeration of the set", "choices": MEMBER_MODES})
+
+    def cross_field_problems(self) -> list[tuple[str, str]]:
+        """``(key, message)`` for every band whose low end exceeds its high end."""
+        out = []
+        for name in ("cp_scale", "mu_scale", "mass_scale"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                out.append((name, f"low end {lo} must be <= high end {hi}"))
+        return out
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """SQP multi-start gain search on the logistic surrogate of RS (Eq. 15)."""
+
+    solver: str = field(default="sqpmethod", metadata={"doc": "NLP solver",
+                                                       "choices": SOLVERS})
+    max_iter: int = _opt(30, "-", "iterations per start", ge=1, le=1000)
+    log10_lower: float = _opt(-11.0, "-", "lower bound of log10 of every gain", ge=-20.0)
+    log10_upper: float = _opt(3.0, "-", "upper bound of log10 of every gain", le=10.0)
+    p1_log10_range: tuple[float, ...] = field(default=(0.0, 3.0), metadata={
+        "unit": "-", "doc": "(low, high) log10 bounds of p1: a P too far from the error "
+        "scales (p1 alpha_sl^2 ~ 1..100) degenerates V into one error component",
+        "ge": -20.0, "le": 10.0, "min_items": 2, "max_items": 2})
+    max_pole: float = _opt(1000.0, "1/s", "largest |eigenvalue| of A - LC on the grid an "
+                           "iterate may have to be selected (stiffness: integration at "
+                           "1 kHz with RK4 needs < 2800)", gt=0.0)
+    temperature: float = _opt(1.0, "1/s", "logistic width on the normalised margin", gt=0.0)
+    starts: tuple[str, ...] = field(default=("paper", "unit"), metadata={
+        "doc": "named starts", "choices": NAMED_STARTS, "min_items": 0})
+    n_random_starts: int = _opt(0, "-", "extra starts uniform in the log box", ge=0, le=100)
+    seed: int = _opt(0, "-", "seed of the random starts")
+    paper_gains: str = field(default="paper_eq22", metadata={
+        "doc": "gains file (packaged name or path) of the 'paper' start and metric"})
+
+
+@dataclass(frozen=True)
+class DesignSettings:
+    """A whole design configuration (``configs/design/*.yaml``)."""
+
+    l1_form: str = field(default="plain", metadata={
+        "doc": "reading of l1 in Eq. 16 (EQUATIONS.md sec. 4)", "choices": L1_FORMS})
+    mu_max: float = _opt(1.0, "-", "upper end of the mu range (paper: 1)", gt=0.0, le=2.0)
+    d_factor: float = _opt(0.01, "-", "d = d_factor * ||P||_2 (paper: 0.01)", ge=0.0)
+    eps1_factor: float = _opt(0.15, "-", "eps1 = eps1_factor * eps_max (paper: 0.15)", gt=0.0)
+    eps2_factor: float = _opt(0.5, "-", "eps2 = eps2_factor * eps_max (paper: 0.5)", gt=0.0)
+    mu_hat_min: float = _opt(0.02, "-", "errors putting mu_hat below this are not sampled",
+                             ge=0.0, lt=1.0)
+    grid: GridSettings = field(default=None, metadata={"doc": "optimisation grid"})
+    validation_grid: GridSettings = field(default=None, metadata={
+        "doc": "finer grid of the reported RS fractions"})
+    annulus: AnnulusSettings = field(default=None, metadata={"doc": "optimisation errors"})
+    validation_annulus: AnnulusSettings = field(default=None, metadata={
+        "doc": "validation errors"})
+    uncertainty: UncertaintySettings = field(default=None, metadata={
+        "doc": "uncertainty set Psi, Theta"})
+    search: SearchSettings = field(default_factory=SearchSettings, metadata={
+        "doc": "gain search (Eq. 15)"})
+
+    def __post_init__(self) -> None:
+        for name in ("grid", "validation_grid", "annulus", "validation_annulus",
+                     "uncertainty"):
+            if getattr(self, name) is None:
+                raise ValueError(f"missing section '{name}'")
+
+    def cross_field_problems(self) -> list[tuple[str, str]]:
+        """Checks involving several fields, as ``(key, message)`` pairs."""
+        out = []
+        if not self.eps1_factor < self.eps2_factor:
+            out.append(("eps1_factor", f"eps1_factor = {self.eps1_factor} must be < "
+                                       f"eps2_factor = {self.eps2_factor}"))
+        if not self.search.log10_lower < self.search.log10_upper:
+            out.append(("search.log10_lower", "must be < search.log10_upper"))
+        return out

@@ -1,0 +1,175 @@
+"""Closed-loop verification: bicycle plant (Eq. 19, Brush tire) + observer (Eq. 21), RK4.
+
+The true system is the bicycle model of Eqs. 1/18 with the pure-slip Brush tire of
+Eq. 4 at the true friction ``mu(t)`` (static loads, constant ``vx``); the
+measurements are noise-free, ``m a_y = Fyf + Fyr`` and ``tau_a,tot = 2 tau_a``, from
+the same model.  Steering is a sine ``delta(t) = A sin(2 pi f t)`` evaluated exactly
+at every RK4 stage.  One step is a CasADi Function, rolled over the horizon with
+``mapaccum`` (no Python loop over time).
+
+State ``X = (vy [m/s], r [rad/s], alpha_f_hat [rad], mu_hat [-])``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from frictionlab.design.observer import ObserverFunctions
+from frictionlab.errors import FrictionlabFailure, UserInputError
+from frictionlab.models.functions import symbolic_parameters
+from frictionlab.models.vehicle import axle_lateral_forces, bicycle_dynamics, slip_angles
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Time histories of :func:`simulate_observer` (column = sample).
+
+    Attributes
+    ----------
+    t : ndarray (N+1,)  [s]
+    mu, mu_hat : ndarray (N+1,)  true and estimated friction [-]
+    alpha_f, alpha_f_hat : ndarray (N+1,)  true and estimated front slip angle [rad]
+    ay : ndarray (N+1,)  lateral acceleration [m/s^2]
+    """
+
+    t: np.ndarray
+    mu: np.ndarray
+    mu_hat: np.ndarray
+    alpha_f: np.ndarray
+    alpha_f_hat: np.ndarray
+    ay: np.ndarray
+
+
+def closed_loop_functions(obs: ObserverFunctions) -> tuple[ca.Function, ca.Function]:
+    """``(rhs, outputs)`` of plant + observer.
+
+    ``rhs(X, t, mu, steer[2], p, g) -> dX/dt`` with ``steer = (A [rad], f [Hz])``;
+    ``outputs(X, t, mu, steer, p) -> (alpha_f [rad], a_y [m/s^2])``.
+    """
+    mp, p = symbolic_parameters()
+    X = ca.SX.sym("X", 4)  # noqa: N806
+    t, mu = ca.SX.sym("t"), ca.SX.sym("mu")
+    steer, g = ca.SX.sym("steer", 2), ca.SX.sym("g", 5)
+    vx = ca.SX.sym("vx")
+    vy, r = X[0], X[1]
+    w = 2.0 * math.pi * steer[1]
+    delta = steer[0] * ca.sin(w * t)
+    delta_dot = steer[0] * w * ca.cos(w * t)
+    alpha_f, _ = slip_angles(vy, r, vx, delta, mp.a, mp.b)
+    Fyf, Fyr, tau_a_tot, _, _ = axle_lateral_forces(  # noqa: N806
+        alpha_f, mu, vx, r, delta, mp, mp.Fz_front, mp.Fz_rear)
+    vy_dot, r_dot = bicycle_dynamics(vy, r, vx, Fyf, Fyr, mp.mass, mp.yaw_inertia, mp.a, mp.b)
+    y = ca.vertcat(Fyf + Fyr, tau_a_tot)
+    u = ca.vertcat(vx, r, delta, delta_dot)
+    zhat_dot = obs.observer_rhs(X[2:4], u, y, p, g)
+    rhs = ca.Function("closed_loop_rhs", [X, t, mu, steer, vx, p, g],
+                      [ca.vertcat(vy_dot, r_dot, zhat_dot)],
+                      ["X", "t", "mu", "steer", "vx", "p", "g"], ["X_dot"])
+    out = ca.Function("closed_loop_out", [X, t, mu, steer, vx, p],
+                      [alpha_f, (Fyf + Fyr) / mp.mass],
+                      ["X", "t", "mu", "steer", "vx", "p"], ["alpha_f", "ay"])
+    return rhs, out
+
+
+def rk4_step_function(rhs: ca.Function, dt: float, substeps: int = 1) -> ca.Function:
+    """One RK4 step of length ``dt`` [s] (``substeps`` sub-steps) as a Function."""
+    X = ca.MX.sym("X", 4)  # noqa: N806
+    t, mu = ca.MX.sym("t"), ca.MX.sym("mu")
+    steer, vx = ca.MX.sym("steer", 2), ca.MX.sym("vx")
+    p, g = ca.MX.sym("p", rhs.size1_in(5)), ca.MX.sym("g", 5)
+    h = dt / substeps
+    x, tt = X, t
+    for _ in range(substeps):
+        k1 = rhs(x, tt, mu, steer, vx, p, g)
+        k2 = rhs(x + 0.5 * h * k1, tt + 0.5 * h, mu, steer, vx, p, g)
+        k3 = rhs(x + 0.5 * h * k2, tt + 0.5 * h, mu, steer, vx, p, g)
+        k4 = rhs(x + h * k3, tt + h, mu, steer, vx, p, g)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        tt = tt + h
+    return ca.Function("closed_loop_rk4", [X, t, mu, steer, vx, p, g], [x],
+                       ["X", "t", "mu", "steer", "vx", "p", "g"], ["X_next"])
+
+
+def simulate_observer(obs: ObserverFunctions, p: np.ndarray, gains: np.ndarray, *,
+                      mu: np.ndarray | float, duration: float, vx: float = 20.0,
+                      steer_amplitude: float = 0.02, steer_frequency: float = 0.5,
+                      mu_hat0: float = 0.5, alpha_error0: float = math.radians(2.0),
+                      dt: float = 1e-3, substeps: int = 1) -> SimulationResult:
+    """Simulate the observer of Eq. 21 on the true bicycle plant (noise-free).
+
+    Parameters
+    ----------
+    obs : ObserverFunctions
+    p : ndarray
+        Flat vehicle parameters (:func:`frictionlab.models.functions.parameter_vector`).
+    gains : ndarray
+        ``(p1, k1, k2, k3, k4)`` (Eq. 16).
+    mu : float or ndarray (N,)
+        True friction per step (piecewise constant) [-].
+    duration : float
+        [s]; ``N = round(duration / dt)`` steps.
+    vx : float
+        Constant speed [m/s].
+    steer_amplitude, steer_frequency : float
+        Sine steer [rad], [Hz].
+    mu_hat0 : float
+        Initial friction estimate [-].
+    alpha_error0 : float
+        Initial error ``alpha_f - alpha_f_hat`` [rad] (the plant starts straight, at rest
+        laterally, so ``alpha_f_hat(0) = -alpha_error0``).
+    dt : float
+        Step [s]; RK4 needs ``|lambda dt| < 2.8`` for the fastest observer pole.
+    substeps : int
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    UserInputError
+        Non-positive ``dt`` or ``duration``.
+    FrictionlabFailure
+        The integration produced non-finite values (step too large for the gains).
+    """
+    if dt <= 0 or duration <= 0:
+        raise UserInputError(f"dt and duration must be > 0, got {dt}, {duration}")
+    n = int(round(duration / dt))
+    rhs, out = closed_loop_functions(obs)
+    step = rk4_step_function(rhs, dt, substeps)
+    sim = step.mapaccum("closed_loop_sim", n)
+    t = dt * np.arange(n + 1)
+    mu_arr = np.broadcast_to(np.asarray(mu, float), (n,)).copy()
+    steer = np.array([steer_amplitude, steer_frequency])
+    x0 = np.array([0.0, 0.0, -alpha_error0, mu_hat0])
+    xs = np.asarray(sim(x0, t[:-1].reshape(1, -1), mu_arr.reshape(1, -1), steer, vx, p,
+                        np.asarray(gains, float)))
+    xs = np.hstack([x0.reshape(-1, 1), xs])
+    if not np.all(np.isfinite(xs)):
+        raise FrictionlabFailure("observer simulation diverged (non-finite state); "
+                                 "reduce dt or the gains")
+    mu_full = np.concatenate([mu_arr, mu_arr[-1:]])
+    af, ay = out.map(n + 1)(xs, t.reshape(1, -1), mu_full.reshape(1, -1), steer, vx, p)
+    return SimulationResult(t=t, mu=mu_full, mu_hat=xs[3], alpha_f=np.asarray(af).ravel(),
+                            alpha_f_hat=xs[2], ay=np.asarray(ay).ravel())
+
+
+def settling_time(t: np.ndarray, value: np.ndarray, target: np.ndarray, tol: float,
+                  t_start: float = 0.0) -> float:
+    """Time after ``t_start`` [s] from which ``|value - target| < tol`` holds to the end.
+
+    Returns ``inf`` if the band is left at the last sample.
+    """
+    mask = t >= t_start
+    err = np.abs(value[mask] - target[mask])
+    tt = t[mask]
+    outside = np.nonzero(err >= tol)[0]
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == err.size - 1:
+        return math.inf
+    return float(tt[outside[-1] + 1] - t_start)

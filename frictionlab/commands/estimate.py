@@ -1,0 +1,61 @@
+"""``frictionlab estimate``: run the estimator over a log and write an estimate file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+
+from frictionlab.commands.codegen import load_estimator_settings
+from frictionlab.config import load_gains, load_vehicle
+from frictionlab.estimates import write_estimate
+from frictionlab.logs import read_log
+from frictionlab.runtime.api import METHODS, Estimator
+from frictionlab.runtime.modes import MODES
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser("estimate", help="estimate mu over a log",
+                       description="Run the integrated estimator (Table 3, Fig. 13) over a "
+                                   "canonical log and write t, mu_hat, alpha_f_hat, mode, "
+                                   "mu_lower.")
+    p.add_argument("log", help="log file (.csv or .parquet)")
+    p.add_argument("--vehicle", default=None, help="vehicle YAML (default jaguar_s_type)")
+    p.add_argument("--gains", default=None, help="gains YAML (default paper_eq22)")
+    p.add_argument("--estimator-config", default=None, help="estimator YAML (default: packaged)")
+    p.add_argument("--lib", default=None,
+                   help="build folder (default: a cache folder keyed by the manifest hash)")
+    p.add_argument("--backend", choices=("c", "casadi"), default="c")
+    p.add_argument("--method", choices=sorted(METHODS), default="integrated")
+    p.add_argument("--out", required=True, help="estimate file (.csv)")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``frictionlab estimate``."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = read_log(args.log, require=("lateral",))
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    settings = load_estimator_settings(args.estimator_config)
+    with Estimator(load_vehicle(args.vehicle), load_gains(args.gains), settings,
+                   backend=args.backend, build_dir=args.lib, method=args.method) as est:
+        t0 = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = est.run(log)
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
+        dt = time.perf_counter() - t0
+        if est.build is not None:
+            state = "reused" if est.build.reused else "built"
+            print(f"library {state}: {est.build.folder}", file=sys.stderr)
+    write_estimate(result, args.out)
+    names = result.mode_names
+    occ = ", ".join(f"{m} {100 * names.count(m) / max(len(names), 1):.0f} %" for m in MODES)
+    print(f"wrote {args.out}: {len(result.t)} samples in {dt * 1e3:.0f} ms "
+          f"({args.backend} backend, {args.method}); modes: {occ}", file=sys.stderr)
+    return 0

@@ -1,0 +1,67 @@
+"""``frictionlab identify``: fit tire, steering and longitudinal parameters from logs."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from frictionlab.config import load_dataclass, load_vehicle, resolve_config
+from frictionlab.errors import UserInputError
+from frictionlab.logs import read_log
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser("identify", help="identify cp, l, J_eff, b_eff, k and K from logs",
+                       description="Identify the Brush tire (cp, l), the steering system "
+                                   "(J_eff, b_eff, k, tau_f) and the longitudinal map and "
+                                   "resistances from driving logs with IPOPT (Sec. 5.2).")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="canonical logs (.csv/.parquet)")
+    p.add_argument("--vehicle", required=True, help="base vehicle YAML (path or packaged name)")
+    p.add_argument("--out", required=True, help="identified vehicle YAML to write")
+    p.add_argument("--only", choices=("tire", "steering", "longitudinal"), default=None,
+                   help="identify only one group of parameters")
+    p.add_argument("--report", default=None, metavar="DIR",
+                   help="also write a Markdown report with PNG plots into DIR")
+    p.add_argument("--config", default=None,
+                   help="identification settings YAML (default: packaged 'default')")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``frictionlab identify``."""
+    from frictionlab.identification.api import identify
+    from frictionlab.identification.report import write_outputs
+    from frictionlab.identification.settings import IdentificationSettings
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".yaml", ".yml"):
+        raise UserInputError(f"--out {out}: the extension must be .yaml")
+    if not out.parent.exists():
+        raise UserInputError(f"--out {out}: directory {out.parent} does not exist")
+    veh = load_vehicle(args.vehicle)
+    settings = load_dataclass(resolve_config(args.config or "default", "identification"),
+                              IdentificationSettings)
+    logs = []
+    for name in args.logs:
+        print(f"reading {name}", file=sys.stderr)
+        logs.append(read_log(name, require="any"))
+
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr)
+
+    verbose = logging.getLogger().isEnabledFor(logging.DEBUG)
+    res = identify(logs, veh, settings, only=args.only, verbose=verbose, progress=say)
+    for p in res.parameters:
+        if p.value is None:
+            say(f"  {p.name}: not identifiable ({p.note})")
+        else:
+            ci = f" [{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]" if p.ci95 else ""
+            say(f"  {p.name} = {p.value:.5g} {p.unit} +- {p.std_error:.2g}{ci}")
+    for k, v in res.skipped.items():
+        say(f"  not identified: {k}: {v}")
+    for path in write_outputs(res, out, args.report):
+        say(f"wrote {path}")
+    return 0

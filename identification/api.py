@@ -1,0 +1,266 @@
+"""Entry point of the identification stage: logs + base vehicle -> identified vehicle.
+
+:func:`identify` detects the segments of every log, runs the fits that the requested
+groups need (coast-down and K first, so that the tire fit uses the identified K(mu) map
+for the combined slip of the driven axle; then the tire; then the steering, which may
+need the tire for its aligning moment), validates on a held-back transient and returns
+an :class:`IdentificationResult`.  It never writes files (see
+:mod:`frictionlab.identification.report`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from frictionlab.errors import UserInputError
+from frictionlab.identification.common import rms
+from frictionlab.identification.longitudinal import fit_coast_down, fit_stiffness
+from frictionlab.identification.results import FitResult, ParameterEstimate
+from frictionlab.identification.segments import Segment, SegmentReport, detect_segments
+from frictionlab.identification.settings import IdentificationSettings
+from frictionlab.identification.steering import (
+    fit_equation_error,
+    fit_output_error,
+    simulate_steering,
+    steering_segments,
+)
+from frictionlab.identification.tire import fit_tire, tire_data
+from frictionlab.logs import Log
+from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
+
+log = logging.getLogger(__name__)
+
+GROUPS = ("tire", "steering", "longitudinal")
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """Everything an identification run produced (see ``report.json``)."""
+
+    vehicle: VehicleParameters
+    base_vehicle: VehicleParameters
+    fits: tuple[FitResult, ...]
+    parameters: tuple[ParameterEstimate, ...]
+    segments: tuple[SegmentReport, ...]
+    log_names: tuple[str, ...]
+    skipped: dict
+    validation: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    def parameter(self, name: str) -> ParameterEstimate:
+        """The final estimate called ``name`` (KeyError if absent)."""
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(f"no identified parameter {name!r}; have "
+                       f"{[p.name for p in self.parameters]}")
+
+    def fit(self, name: str) -> FitResult:
+        """The fit called ``name`` (prefix match for per-log fits)."""
+        for f in self.fits:
+            if f.name == name or f.name.startswith(name + "["):
+                return f
+        raise KeyError(f"no fit {name!r}")
+
+
+def _need(kind_segments: list[Segment], missing: list[str], group: str, only: str | None,
+          skipped: dict, what: str) -> bool:
+    if kind_segments:
+        return True
+    msg = f"{what}: " + ("; ".join(sorted(set(missing))) or "no usable segment")
+    if only == group:
+        raise UserInputError(f"cannot identify the {group} parameters: {msg}")
+    skipped[what] = msg
+    return False
+
+
+def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationSettings,
+             only: str | None = None, verbose: bool = False,
+             progress=None) -> IdentificationResult:
+    """Identify the parameters of ``base`` from ``logs``.
+
+    Parameters
+    ----------
+    logs : canonical logs (:func:`frictionlab.logs.read_log`)
+    base : the vehicle whose values are the initial guesses and which is copied
+    settings : identification settings
+    only : ``'tire'``, ``'steering'``, ``'longitudinal'`` or None (all that the logs allow)
+    progress : optional callable receiving one-line progress messages
+
+    Raises
+    ------
+    UserInputError
+        No usable segment for the requested parameters (the message names the missing
+        excitation), or a log lacks a channel a fit needs.
+    FrictionlabFailure
+        IPOPT did not converge (status and hint); nothing is returned.
+    """
+    say = progress or (lambda _m: None)
+    if only is not None and only not in GROUPS:
+        raise UserInputError(f"--only must be one of {', '.join(GROUPS)}, got {only!r}")
+    if not logs:
+        raise UserInputError("no log given")
+    groups = (only,) if only else GROUPS
+    reps = []
+    for i, lg in enumerate(logs):
+        rep = detect_segments(lg, base, settings, i)
+        reps.append(rep)
+        counts = {k: len(rep.of(k)) for k in ("steady_state", "transient", "small_slip",
+                                               "wheel_spin", "coast_down")}
+        say(f"log {i} ({lg.source.name if lg.source else 'log'}): segments {counts}")
+
+    def segs(kind):
+        return [s for r in reps for s in r.of(kind)]
+
+    def missing(kind):
+        return [r.missing[kind] for r in reps if kind in r.missing]
+
+    fits: list[FitResult] = []
+    params: list[ParameterEstimate] = []
+    skipped: dict[str, str] = {}
+    notes: list[str] = []
+    veh = base
+    validation: dict = {}
+
+    if "longitudinal" in groups:
+        cd_segs = segs("coast_down")
+        f_r, cda = veh.longitudinal.rolling_resistance, veh.longitudinal.drag_area
+        ss_segs = segs("small_slip")
+        if not cd_segs and not ss_segs and only == "longitudinal":
+            raise UserInputError("cannot identify the longitudinal parameters: "
+                                 + "; ".join(sorted(set(missing("coast_down")
+                                                        + missing("small_slip")))))
+        if _need(cd_segs, missing("coast_down"), "longitudinal", None, skipped,
+                 "coast-down (rolling resistance, drag area)"):
+            say(f"coast-down fit on {len(cd_segs)} segment(s)")
+            cd = fit_coast_down(logs, cd_segs, veh, settings, verbose)
+            fits.append(cd)
+            params += list(cd.estimates)
+            f_r = cd.estimate("longitudinal.rolling_resistance").value
+            cda = cd.estimate("longitudinal.drag_area").value
+            veh = replace(veh, longitudinal=replace(veh.longitudinal, rolling_resistance=f_r,
+                                                    drag_area=cda))
+        if _need(ss_segs, missing("small_slip"), "longitudinal", None, skipped,
+                 "longitudinal stiffness K"):
+            points = []
+            for i, lg in enumerate(logs):
+                mine = [s for s in ss_segs if s.log_index == i]
+                if not mine:
+                    continue
+                say(f"longitudinal stiffness fit, log {i}, {len(mine)} segment(s)")
+                kf = fit_stiffness(lg, mine, veh, settings, f_r, cda, verbose)
+                fits.append(kf)
+                est = kf.estimates[0]
+                params.append(replace(est, name=f"longitudinal.K[mu={kf.plot_data['mu']:.3f}]"))
+                points.append(StiffnessPoint(mu=round(kf.plot_data["mu"], 6), K=est.value))
+            veh = replace(veh, longitudinal=replace(
+                veh.longitudinal, stiffness_map=_merge_map(veh, points, settings)))
+
+    tire_fit = None
+    if "tire" in groups:
+        st_segs = segs("steady_state")
+        if _need(st_segs, missing("steady_state"), "tire", only, skipped, "tire (cp, l)"):
+            say(f"tire fit on {len(st_segs)} steady-state segment(s)")
+            d = tire_data(logs, st_segs, veh, settings,
+                          steering=veh.steering if any(lg.has("tau_s", "tau_m")
+                                                       for lg in logs) else None)
+            tire_fit = fit_tire(d, veh, settings, verbose)
+            fits.append(tire_fit)
+            params += list(tire_fit.estimates)
+            notes += list(tire_fit.notes)
+            cpl2 = tire_fit.estimate("tire.cp_l2").value
+            lv = tire_fit.estimate("tire.l").value
+            if lv is not None:
+                veh = replace(veh, tire=replace(veh.tire, cp=tire_fit.estimate("tire.cp").value,
+                                                l=lv))
+            else:
+                veh = replace(veh, tire=replace(veh.tire, cp=cpl2 / veh.tire.l**2))
+
+    if "steering" in groups:
+        tr = segs("transient")
+        if _need(tr, missing("transient"), "steering", only, skipped,
+                 "steering (J_eff, b_eff, k)"):
+            fit_segs, val_segs = _split_validation(tr, settings)
+            mu = None
+            if tire_fit is not None:
+                try:
+                    mu = tire_fit.estimate("mu_test_surface").value
+                except KeyError:
+                    mu = None
+            say(f"steering fits on {len(fit_segs)} transient segment(s), "
+                f"{len(val_segs)} held back for validation")
+            ss = steering_segments(logs, fit_segs, veh, settings, mu)
+            ee = fit_equation_error(ss, veh, settings, verbose)
+            oe = fit_output_error(ss, veh, settings, ee, verbose)
+            fits += [ee, oe]
+            params += list(oe.estimates)
+            vals = {e.name.split(".")[1]: e.value for e in oe.estimates}
+            veh = replace(veh, steering=replace(veh.steering, **vals))
+            if val_segs:
+                validation = _validate(logs, val_segs, veh, settings, mu)
+                say(f"validation on held-back transient: delta fit "
+                    f"{validation['fit_percent']:.1f} %")
+    if not fits:
+        raise UserInputError("no usable segment in the log(s): " + "; ".join(
+            f"{k}: {v}" for k, v in skipped.items()))
+    return IdentificationResult(veh, base, tuple(fits), tuple(params), tuple(reps),
+                                tuple(str(lg.source) if lg.source else f"log{i}"
+                                      for i, lg in enumerate(logs)),
+                                skipped, validation, tuple(notes))
+
+
+def _merge_map(veh: VehicleParameters, points: list[StiffnessPoint],
+               settings: IdentificationSettings) -> tuple[StiffnessPoint, ...]:
+    """New K(mu) map: identified points replace base points of close mu, or are inserted."""
+    if not points:
+        return veh.longitudinal.stiffness_map
+    if settings.longitudinal.map_mode == "per_log":
+        base: list[StiffnessPoint] = []
+    else:
+        base = list(veh.longitudinal.stiffness_map)
+    for p in points:
+        base = [q for q in base if abs(q.mu - p.mu) > settings.longitudinal.mu_match_tol]
+    merged = sorted(base + points, key=lambda q: q.mu)
+    out: list[StiffnessPoint] = []
+    for q in merged:  # mu must be strictly increasing: average duplicates
+        if out and abs(out[-1].mu - q.mu) < 1e-9:
+            out[-1] = StiffnessPoint(mu=q.mu, K=0.5 * (out[-1].K + q.K))
+        else:
+            out.append(q)
+    return tuple(out)
+
+
+def _split_validation(tr: list[Segment], settings: IdentificationSettings):
+    """Hold back the last transient segment, or the tail of the only one."""
+    if len(tr) >= 2:
+        return tr[:-1], tr[-1:]
+    frac = settings.steering.validation_fraction
+    s = tr[0]
+    if frac <= 0.0:
+        return tr, []
+    cut = s.start + int((1.0 - frac) * s.n_samples)
+    dt = (s.t1 - s.t0) / max(s.n_samples - 1, 1)
+    a = Segment(s.kind, s.log_index, s.start, cut, s.t0, s.t0 + (cut - 1 - s.start) * dt)
+    b = Segment(s.kind, s.log_index, cut, s.stop, s.t0 + (cut - s.start) * dt, s.t1)
+    return [a], [b]
+
+
+def _validate(logs, val_segs, veh, settings, mu) -> dict:
+    """Simulate the identified steering on the held-back segment (Fig. 17 analogue)."""
+    ss = steering_segments(logs, val_segs, veh, settings, mu)
+    s = ss[0]
+    p = [veh.steering.J_eff, veh.steering.b_eff, veh.steering.k,
+         veh.steering.coulomb_friction if settings.steering.coulomb else 0.0]
+    sim = simulate_steering(np.asarray(p), np.array([s.delta[0], s.delta_dot[0]]), s.tau_in,
+                            s.dt, settings.steering.coulomb_width)
+    err = sim - s.delta
+    fit = 100.0 * (1.0 - np.linalg.norm(err) / max(np.linalg.norm(s.delta - s.delta.mean()),
+                                                   1e-12))
+    return {"segment": {"log": val_segs[0].log_index, "t0": val_segs[0].t0,
+                        "t1": val_segs[0].t1},
+            "delta_rms_error_rad": rms(err), "delta_rms_rad": rms(s.delta - s.delta.mean()),
+            "fit_percent": float(fit), "aligning_moment_source": s.tau_source,
+            "plot": {"t": s.t, "delta_meas": s.delta, "delta_sim": sim}}

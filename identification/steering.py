@@ -1,0 +1,314 @@
+"""Steering identification: J_eff, b_eff, k (and tau_f) of Eq. 5 from transient steering.
+
+1. Equation error: ``J ddelta + b delta_dot + k delta + tau_f tanh(delta_dot/w) =
+   tau_s + tau_m + tau_a_tot`` at every sample, derivatives from a zero-phase
+   Savitzky-Golay filter (``delta_dot`` channel when present).  Linear in the
+   parameters but biased by the noise on the differentiated regressors (errors in
+   variables); used as the initial guess.
+2. Output error: the steering dynamics are simulated (RK4 on the sample grid, inputs
+   linear between samples) from the measured torques and compared with the measured
+   delta; multiple shooting (states at every ``shooting_interval`` are decision
+   variables, continuity as equality constraints), IPOPT with exact derivatives.
+   This is the result.
+
+The aligning moment ``tau_a_tot`` comes from ``tau_a_ref`` when the log has it, else from
+the Brush model with the (identified) tire parameters and the slip angles from ``vy_ref``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from frictionlab.errors import UserInputError
+from frictionlab.identification.common import make_estimate, rms
+from frictionlab.identification.lsq import covariance, solve_least_squares
+from frictionlab.identification.preprocess import (
+    lowpass,
+    sample_time,
+    savgol_derivative,
+    wheel_kinematics,
+    wheel_loads,
+)
+from frictionlab.identification.results import FitResult
+from frictionlab.identification.segments import Segment
+from frictionlab.identification.settings import IdentificationSettings
+from frictionlab.logs import Log
+from frictionlab.models.brush import brush_combined_slip
+from frictionlab.models.casadi_ops import smooth_sign
+from frictionlab.models.parameters import VehicleParameters
+from frictionlab.models.steering import steering_acceleration
+
+log = logging.getLogger(__name__)
+
+PARAM_NAMES = ("steering.J_eff", "steering.b_eff", "steering.k", "steering.coulomb_friction")
+PARAM_UNITS = ("kg m^2", "N m s/rad", "N m/rad", "N m")
+
+
+@dataclass(frozen=True)
+class SteeringSegment:
+    """Signals of one transient segment."""
+
+    t: np.ndarray
+    delta: np.ndarray
+    delta_dot: np.ndarray
+    delta_ddot: np.ndarray
+    tau_in: np.ndarray
+    dt: float
+    tau_source: str
+
+
+def aligning_moment(lg: Log, veh: VehicleParameters, settings: IdentificationSettings,
+                    mu: float | None = None) -> tuple[np.ndarray, str]:
+    """Front-axle aligning moment [N m]: ``tau_a_ref`` or the Brush model (Eq. 4)."""
+    if lg.has("tau_a_ref"):
+        return np.asarray(lg["tau_a_ref"]), "tau_a_ref"
+    if not lg.has("vy_ref"):
+        raise UserInputError(f"{lg.source or 'log'}: steering identification needs the "
+                             "aligning moment: a 'tau_a_ref' column, or 'vy_ref' to compute it "
+                             "from the Brush tire model")
+    dt = sample_time(lg.t, lg.source)
+    fs = settings.filters
+
+    def lp(n):
+        return lowpass(np.asarray(lg[n]), dt, 10.0, fs.lowpass_order)
+
+    vx, vy, r, delta = lp("vx"), lp("vy_ref"), lp("r"), np.asarray(lg["delta"])
+    ay = lp("ay")
+    ax = lp("ax") if "ax" in lg else np.zeros_like(vx)
+    if mu is None:
+        mu = float(np.mean(lg["mu_ref"])) if "mu_ref" in lg else settings.tire.mu_default
+    loads = wheel_loads(veh, ax, ay, settings.tire.load_transfer)
+    kin = wheel_kinematics(veh, vx, vy, r, delta)
+    tau = np.zeros_like(vx)
+    for w in ("fl", "fr"):
+        _, _, ta = brush_combined_slip(0.0, ca.DM(kin[w][0]), mu, ca.DM(loads[w]),
+                                       veh.tire.cp, veh.tire.l)
+        tau += np.asarray(ta).ravel()
+    return tau, "brush model (vy_ref, identified tire)"
+
+
+def steering_segments(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
+                      settings: IdentificationSettings,
+                      mu: float | None = None) -> list[SteeringSegment]:
+    """Signals of the transient segments."""
+    fs = settings.filters
+    out = []
+    cache: dict[int, tuple[np.ndarray, str]] = {}
+    for seg in segments:
+        lg = logs[seg.log_index]
+        if not lg.has("tau_s", "tau_m", "delta"):
+            raise UserInputError(f"{lg.source or 'log'}: steering identification needs the "
+                                 "steering torques 'tau_s' and 'tau_m'")
+        dt = sample_time(lg.t, lg.source)
+        if seg.log_index not in cache:
+            cache[seg.log_index] = aligning_moment(lg, veh, settings, mu)
+        tau_a, src = cache[seg.log_index]
+        d = np.asarray(lg["delta"])
+        if "delta_dot" in lg:
+            dd = savgol_derivative(np.asarray(lg["delta_dot"]), dt, fs.savgol_window,
+                                   fs.savgol_order, 0)
+            ddd = savgol_derivative(np.asarray(lg["delta_dot"]), dt, fs.savgol_window,
+                                    fs.savgol_order, 1)
+        else:
+            dd = savgol_derivative(d, dt, fs.savgol_window, fs.savgol_order, 1)
+            ddd = savgol_derivative(d, dt, fs.savgol_window, fs.savgol_order, 2)
+        sl = slice(seg.start, seg.stop)
+        tau_in = np.asarray(lg["tau_s"]) + np.asarray(lg["tau_m"]) + tau_a
+        out.append(SteeringSegment(np.asarray(lg.t)[sl], d[sl], dd[sl], ddd[sl], tau_in[sl],
+                                   dt, src))
+    return out
+
+
+def _param_expr(x, p0, coulomb):
+    J = p0[0] * ca.exp(x[0])  # noqa: N806
+    b = p0[1] * ca.exp(x[1])
+    k = p0[2] * ca.exp(x[2])
+    tf = x[3] * p0[3] if coulomb else 0.0
+    return J, b, k, tf
+
+
+def _values_and_cov(xs, cov, p0, coulomb):
+    vals = [p0[0] * np.exp(xs[0]), p0[1] * np.exp(xs[1]), p0[2] * np.exp(xs[2])]
+    grads = [vals[0], vals[1], vals[2]]
+    if coulomb:
+        vals.append(xs[3] * p0[3])
+        grads.append(p0[3])
+    stds = [abs(g) * np.sqrt(max(cov[i, i], 0.0)) for i, g in enumerate(grads)]
+    return vals, stds
+
+
+def fit_equation_error(segs: list[SteeringSegment], veh: VehicleParameters,
+                       settings: IdentificationSettings, verbose: bool = False) -> FitResult:
+    """Equation-error least squares of Eq. 5 (IPOPT; initial guess of the output error)."""
+    st = settings.steering
+    z = settings.uncertainty.confidence_z
+    p0 = _p0(veh)
+    nx = 4 if st.coulomb else 3
+    x = ca.SX.sym("x", nx)
+    J, b, k, tf = _param_expr(x, p0, st.coulomb)  # noqa: N806
+    res = []
+    ranges = []
+    n0 = 0
+    for s in segs:
+        fric = tf * smooth_sign(ca.DM(s.delta_dot), st.coulomb_width)
+        r = (J * ca.DM(s.delta_ddot) + b * ca.DM(s.delta_dot) + k * ca.DM(s.delta) + fric
+             - ca.DM(s.tau_in))
+        res.append(r / 10.0)
+        ranges.append((n0, n0 + len(s.t)))
+        n0 += len(s.t)
+    res = ca.vertcat(*res)
+    sol = solve_least_squares(x, res, np.r_[np.zeros(3), [1.0] * (nx - 3)], [-3.0] * 3 +
+                              [0.0] * (nx - 3), [3.0] * 3 + [50.0] * (nx - 3),
+                              max_iter=st.max_iter, verbose=verbose, name="steering_eq_error")
+    Jm = np.asarray(ca.Function("J", [x], [ca.jacobian(res, x)])(sol.x))  # noqa: N806
+    dt = segs[0].dt
+    cov, _ = covariance(Jm, sol.residuals, ranges,
+                        max_lag=int(round(settings.uncertainty.max_lag / dt)))
+    vals, stds = _values_and_cov(sol.x, cov, p0, st.coulomb)
+    rr = rms(sol.residuals) * 10.0
+    n = n0
+    ests = tuple(make_estimate(PARAM_NAMES[i], vals[i], stds[i], PARAM_UNITS[i], z, n,
+                               len(segs), rr, sol) for i in range(nx))
+    return FitResult("steering_equation_error", ests, sol.success, sol.status, sol.iterations,
+                     sol.wall_time, {"tau_balance": rr}, n, len(segs),
+                     ("equation error of Eq. 5 with Savitzky-Golay derivatives (biased by "
+                      "regressor noise; initial guess only)",), {})
+
+
+def _p0(veh: VehicleParameters) -> np.ndarray:
+    s = veh.steering
+    return np.array([s.J_eff, s.b_eff, s.k, 1.0])
+
+
+def _rk4_step(coulomb_width: float):
+    xk = ca.SX.sym("x", 2)
+    u0, u1 = ca.SX.sym("u0"), ca.SX.sym("u1")
+    prm = ca.SX.sym("p", 4)
+    h = ca.SX.sym("h")
+
+    def f(x, u):
+        acc = steering_acceleration(x[0], x[1], u, 0.0, 0.0, prm[0], prm[1], prm[2],
+                                    tau_f=prm[3], coulomb_width=coulomb_width)
+        return ca.vertcat(x[1], acc)
+
+    um = 0.5 * (u0 + u1)
+    k1 = f(xk, u0)
+    k2 = f(xk + 0.5 * h * k1, um)
+    k3 = f(xk + 0.5 * h * k2, um)
+    k4 = f(xk + h * k3, u1)
+    xn = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("steer_rk4", [xk, u0, u1, prm, h], [xn])
+
+
+def simulate_steering(params: np.ndarray, x0: np.ndarray, tau_in: np.ndarray, dt: float,
+                      coulomb_width: float) -> np.ndarray:
+    """Simulate delta [rad] of Eq. 5 from ``tau_in = tau_s + tau_m + tau_a_tot`` [N m]."""
+    step = _rk4_step(coulomb_width)
+    n = len(tau_in)
+    sim = step.mapaccum("sim", n - 1)
+    X = sim(x0, tau_in[:-1][None, :], tau_in[1:][None, :], np.asarray(params, float), dt)  # noqa: N806
+    return np.concatenate([[x0[0]], np.asarray(X)[0]])
+
+
+def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
+                     settings: IdentificationSettings, initial: FitResult | None = None,
+                     verbose: bool = False, raise_on_failure: bool = True) -> FitResult:
+    """Output-error fit of Eq. 5 by multiple shooting (IPOPT, exact derivatives)."""
+    st = settings.steering
+    z = settings.uncertainty.confidence_z
+    p0 = _p0(veh)
+    nx = 4 if st.coulomb else 3
+    xp0 = np.zeros(4)
+    if initial is not None:
+        vals = [e.value for e in initial.estimates]
+        xp0[:3] = np.log(np.maximum(np.asarray(vals[:3]), 1e-6) / p0[:3])
+        if st.coulomb and len(vals) > 3:
+            xp0[3] = max(vals[3], 0.0) / p0[3]
+    xp = ca.MX.sym("xp", nx)
+    J, b, k, tf = _param_expr(xp, p0, st.coulomb)  # noqa: N806
+    prm = ca.vertcat(J, b, k, tf)
+    step = _rk4_step(st.coulomb_width)
+    dt = segs[0].dt
+    m = max(int(round(st.shooting_interval / dt)), 1)
+    # one shooting interval: m steps, returns the m states after x0
+    acc = step.mapaccum("interval", m)
+    dec = [xp]
+    x0_guess = [xp0[:nx]]
+    lbw = [[-3.0] * 3 + [0.0] * (nx - 3)]
+    ubw = [[3.0] * 3 + [50.0] * (nx - 3)]
+    res, gs = [], []
+    ranges = []
+    n0 = 0
+    for s in segs:
+        n = len(s.t)
+        n_int = (n - 1) // m
+        if n_int < 1:
+            continue
+        ns = n_int * m + 1
+        S = ca.MX.sym("S", 2, n_int + 1)  # noqa: N806
+        dec.append(ca.vec(S))
+        guess = np.vstack([s.delta[: ns: m], s.delta_dot[: ns: m]])
+        x0_guess.append(guess.ravel(order="F"))
+        lbw.append([-np.inf] * guess.size)
+        ubw.append([np.inf] * guess.size)
+        U0 = s.tau_in[: ns - 1].reshape(n_int, m).T  # (m, n_int) # noqa: N806
+        U1 = s.tau_in[1:ns].reshape(n_int, m).T  # noqa: N806
+        mapped = acc.map(n_int)
+        Xall = mapped(S[:, :-1], ca.DM(U0.T.reshape(1, -1)),  # noqa: N806
+                      ca.DM(U1.T.reshape(1, -1)), ca.repmat(prm, 1, n_int), dt)
+        # Xall: 2 x (m*n_int); column j*m + i = state after step i+1 of interval j
+        ends = Xall[:, m - 1::m]
+        gs.append(ca.vec(ends - S[:, 1:]))
+        pred = ca.horzcat(S[0, 0], Xall[0, :])
+        res.append((pred.T - ca.DM(s.delta[:ns])) / 1e-3)
+        ranges.append((n0, n0 + ns))
+        n0 += ns
+    if not res:
+        raise UserInputError("transient segments too short for the output-error fit")
+    w = ca.vertcat(*dec)
+    g = ca.vertcat(*gs)
+    r = ca.vertcat(*res)
+    sol = solve_least_squares(w, r, np.concatenate(x0_guess), np.concatenate(lbw),
+                              np.concatenate(ubw), g=g, lbg=0.0, ubg=0.0,
+                              max_iter=st.max_iter, verbose=verbose, name="steering_out_error",
+                              raise_on_failure=raise_on_failure)
+    xs = sol.x[:nx]
+    # Covariance from the single-shooting sensitivities at the optimum (same optimum).
+    Jcols = []  # noqa: N806
+    Jr = ca.Function("Jr", [w], [ca.jacobian(r, w)])  # noqa: N806
+    Gw = ca.Function("Gw", [w], [ca.jacobian(g, w)])  # noqa: N806
+    Jw = np.asarray(Jr(sol.x))  # noqa: N806
+    Gm = np.asarray(Gw(sol.x))  # noqa: N806
+    # eliminate the shooting states through the continuity constraints: null-space of G
+    # spanned by (d w / d [p, s0_per_segment]) -> reduced Jacobian.
+    from scipy.linalg import null_space
+    Z = null_space(Gm)  # noqa: N806
+    Jred = Jw @ Z  # noqa: N806
+    cov_red, info = covariance(Jred, sol.residuals, ranges,
+                               max_lag=int(round(settings.uncertainty.max_lag / dt)))
+    cov_w = Z @ cov_red @ Z.T
+    cov = cov_w[:nx, :nx]
+    del Jcols
+    vals, stds = _values_and_cov(xs, cov, p0, st.coulomb)
+    rr = rms(sol.residuals) * 1e-3
+    n = n0
+    ests = tuple(make_estimate(PARAM_NAMES[i], vals[i], stds[i], PARAM_UNITS[i], z, n,
+                               len(segs), rr, sol) for i in range(nx))
+    # plot data: simulated vs measured delta and the moment balance on the first segment
+    s = segs[0]
+    full = np.r_[vals, [0.0] * (4 - nx)]
+    sim = simulate_steering(full, np.array([s.delta[0], s.delta_dot[0]]), s.tau_in, dt,
+                            st.coulomb_width)
+    lhs = (full[0] * s.delta_ddot + full[1] * s.delta_dot + full[2] * s.delta
+           + full[3] * np.tanh(s.delta_dot / st.coulomb_width))
+    plot = {"t": s.t, "delta_meas": s.delta, "delta_sim": sim, "tau_in": s.tau_in,
+            "tau_model": lhs}
+    notes = (f"output error by multiple shooting ({m} samples per interval), aligning moment "
+             f"from {segs[0].tau_source}",
+             f"standard errors: Newey-West bandwidth {info['bandwidth']} samples")
+    return FitResult("steering_output_error", ests, sol.success, sol.status, sol.iterations,
+                     sol.wall_time, {"delta": rr}, n, len(segs), notes, plot)

@@ -1,0 +1,319 @@
+"""Tire identification: Brush cp, l (and mu) from steady-state cornering (Sec. 5.2, Eq. 38).
+
+Measured axle forces (Eq. 38, ``r_dot`` from the log or a zero-phase derivative) are
+compared in the alpha-F plane with the Brush model (Eq. 4; Eq. 34 with slip ratios
+from wheel speeds) evaluated per wheel with exact kinematics (slip angles from
+``vy_ref``) and per-wheel loads (static + load transfer from measured ax, ay).
+
+Identifiability: the lateral force depends on cp and l only through ``cp l^2`` (and on
+mu near saturation).  ``l`` is separable only with the aligning moment
+(``tau_a_ref``, or the steering balance Eq. 5 with known steering parameters).
+Without it, the fit identifies ``cp l^2`` (and mu when the curves saturate) and
+says so instead of returning an arbitrary ``l``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from frictionlab.errors import UserInputError
+from frictionlab.identification.common import delta_method, make_estimate, rms
+from frictionlab.identification.lsq import covariance, jacobian, solve_least_squares
+from frictionlab.identification.preprocess import (
+    lowpass,
+    sample_time,
+    savgol_derivative,
+    slip_ratios,
+    wheel_geometry,
+    wheel_kinematics,
+    wheel_loads,
+)
+from frictionlab.identification.results import FitResult
+from frictionlab.identification.segments import Segment
+from frictionlab.identification.settings import IdentificationSettings
+from frictionlab.logs import Log
+from frictionlab.models.brush import brush_combined_slip
+from frictionlab.models.longitudinal import stiffness_from_mu
+from frictionlab.models.parameters import SteeringParameters, VehicleParameters
+from frictionlab.models.steering import aligning_moment_sensor
+from frictionlab.models.vehicle import axle_forces_from_measurements
+
+log = logging.getLogger(__name__)
+
+WHEELS = ("fl", "fr", "rl", "rr")
+
+
+@dataclass(frozen=True)
+class TireData:
+    """Per-sample data of the tire fit (decimated steady-state samples)."""
+
+    alpha: dict
+    Fz: dict
+    kappa: dict
+    delta: np.ndarray
+    Ff: np.ndarray
+    Fr: np.ndarray
+    tau: np.ndarray | None
+    tau_source: str
+    mu_ref: np.ndarray | None
+    seg_id: np.ndarray
+    n_segments: int
+    combined: bool
+
+
+def _moment_source(lg: Log, steering: SteeringParameters | None) -> str:
+    if lg.has("tau_a_ref"):
+        return "tau_a_ref"
+    if lg.has("tau_s", "tau_m") and steering is not None:
+        return "eq5"
+    return "none"
+
+
+def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
+              settings: IdentificationSettings,
+              steering: SteeringParameters | None = None) -> TireData:
+    """Assemble the tire-fit samples from the steady-state segments of all logs."""
+    fs = settings.filters
+    chunks: list[dict] = []
+    sources = set()
+    for seg_no, seg in enumerate(segments):
+        lg = logs[seg.log_index]
+        if not lg.has("vy_ref"):
+            raise UserInputError(f"{lg.source or 'log'}: tire identification needs the "
+                                 "reference lateral velocity 'vy_ref' (GPS/INS)")
+        dt = sample_time(lg.t, lg.source)
+
+        def lp(name, lg=lg, dt=dt):
+            return lowpass(np.asarray(lg[name]), dt, fs.lowpass_hz, fs.lowpass_order)
+
+        vx, vy, r, delta, ay = lp("vx"), lp("vy_ref"), lp("r"), lp("delta"), lp("ay")
+        ax = lp("ax") if "ax" in lg else np.zeros_like(vx)
+        r_dot = lp("r_dot") if "r_dot" in lg else np.gradient(r, dt)
+        Ff, Fr = axle_forces_from_measurements(ay, r_dot, delta, veh.mass,  # noqa: N806
+                                               veh.yaw_inertia, veh.a, veh.b)
+        Ff, Fr = np.asarray(Ff).ravel(), np.asarray(Fr).ravel()  # noqa: N806
+        ax_l = np.asarray(ax)
+        ay_l = np.asarray(ay)
+        if settings.tire.load_lag > 0.0:
+            from frictionlab.identification.preprocess import first_order_lag
+            ax_l = first_order_lag(ax_l, dt, settings.tire.load_lag)
+            ay_l = first_order_lag(ay_l, dt, settings.tire.load_lag)
+        loads = wheel_loads(veh, ax_l, ay_l, settings.tire.load_transfer)
+        kin = wheel_kinematics(veh, vx, vy, r, delta)
+        has_w = lg.has("omega_fl", "omega_fr", "omega_rl", "omega_rr")
+        combined = settings.tire.combined_slip and has_w
+        if combined:
+            kap = slip_ratios(veh, {w: lp(f"omega_{w}") for w in WHEELS},
+                              {w: kin[w][1] for w in WHEELS})
+        else:
+            kap = {w: np.zeros_like(vx) for w in WHEELS}
+        src = _moment_source(lg, steering)
+        sources.add(src)
+        tau = None
+        if src == "tau_a_ref":
+            tau = lp("tau_a_ref")
+        elif src == "eq5":
+            raw = np.asarray(lg["delta"])
+            dd = savgol_derivative(raw, dt, fs.savgol_window, fs.savgol_order, 1)
+            ddd = savgol_derivative(raw, dt, fs.savgol_window, fs.savgol_order, 2)
+            tau = np.asarray(aligning_moment_sensor(
+                delta, lowpass(dd, dt, fs.lowpass_hz), lowpass(ddd, dt, fs.lowpass_hz),
+                lp("tau_s"), lp("tau_m"), steering.J_eff, steering.b_eff, steering.k,
+                tau_f=steering.coulomb_friction,
+                coulomb_width=settings.steering.coulomb_width)).ravel()
+        sl = slice(seg.start, seg.stop, max(int(round(0.05 / dt)), 1))
+        chunk = {"delta": delta[sl], "Ff": Ff[sl], "Fr": Fr[sl],
+                 "tau": None if tau is None else tau[sl],
+                 "mu": np.asarray(lg["mu_ref"])[sl] if "mu_ref" in lg else None,
+                 "seg": np.full(len(delta[sl]), seg_no), "combined": combined}
+        for w in WHEELS:
+            chunk[f"alpha_{w}"] = kin[w][0][sl]
+            chunk[f"Fz_{w}"] = loads[w][sl]
+            chunk[f"kappa_{w}"] = kap[w][sl]
+        chunks.append(chunk)
+    if not chunks:
+        raise UserInputError("no steady-state segment for the tire fit")
+    if len(sources) > 1:
+        log.warning("logs differ in their aligning-moment source %s; using the moment only "
+                    "where present", sorted(sources))
+    with_tau = all(c["tau"] is not None for c in chunks)
+    with_mu = all(c["mu"] is not None for c in chunks)
+
+    def cat(k):
+        return np.concatenate([c[k] for c in chunks])
+
+    return TireData(
+        alpha={w: cat(f"alpha_{w}") for w in WHEELS}, Fz={w: cat(f"Fz_{w}") for w in WHEELS},
+        kappa={w: cat(f"kappa_{w}") for w in WHEELS}, delta=cat("delta"), Ff=cat("Ff"),
+        Fr=cat("Fr"), tau=cat("tau") if with_tau else None,
+        tau_source=(sorted(sources)[0] if with_tau else "none"),
+        mu_ref=cat("mu") if with_mu else None, seg_id=cat("seg"), n_segments=len(chunks),
+        combined=all(c["combined"] for c in chunks))
+
+
+def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu):  # noqa: E741
+    """Model ``(Ff, Fr, tau_a_tot)`` [N, N, N m] matching Eq. 38 of the measurements.
+
+    ``b m ay + Iz r_dot = L sum_front Fy_body - sum_i y_i Fx_body,i``, hence
+    ``Ff = (sum_front Fy_body - sum_i y_i Fx_body,i / L) / cos(delta)`` and
+    ``Fr = sum_rear Fy_body + sum_i y_i Fx_body,i / L``.
+    """
+    smap = veh.longitudinal.stiffness_map
+    mus, Ks = [p.mu for p in smap], [p.K for p in smap]  # noqa: N806
+    L = veh.wheelbase  # noqa: N806
+    geo = wheel_geometry(veh)
+    front_y = 0.0
+    rear_y = 0.0
+    yfx = 0.0
+    tau = 0.0
+    cosd = ca.DM(np.cos(d.delta))
+    for w in WHEELS:
+        ck = stiffness_from_mu(mu, mus, Ks)
+        fx, fy, ta = brush_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
+                                         ca.DM(d.Fz[w]), cp, l, ck)
+        if w in ("fl", "fr"):
+            sd = ca.DM(np.sin(d.delta))
+            fxb, fyb = cosd * fx - sd * fy, sd * fx + cosd * fy
+            front_y = front_y + fyb
+            tau = tau + ta
+        else:
+            fxb, fyb = fx, fy
+            rear_y = rear_y + fyb
+        yfx = yfx + geo[w][1] * fxb
+    return (front_y - yfx / L) / ca.fmax(cosd, 0.1), rear_y + yfx / L, tau
+
+
+def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
+             verbose: bool = False) -> FitResult:
+    """Fit the Brush tire to the steady-state samples (IPOPT, exact derivatives).
+
+    With an aligning moment: ``x = (ln cp/cp0, ln l/l0[, ln mu])``; without:
+    ``x = (ln cpl2/cpl2_0[, ln mu])`` and ``l`` is reported as not identifiable.
+    ``mu`` is the log's ``mu_ref`` when present, else a decision variable.
+    """
+    z = settings.uncertainty.confidence_z
+    cp0, l0 = veh.tire.cp, veh.tire.l
+    with_tau = d.tau is not None
+    est_mu = d.mu_ref is None
+    names = ["cp", "l"] if with_tau else ["cpl2"]
+    if est_mu:
+        names.append("mu")
+    x = ca.SX.sym("x", len(names))
+    if with_tau:
+        cp, l = cp0 * ca.exp(x[0]), l0 * ca.exp(x[1])  # noqa: E741
+    else:
+        cp, l = cp0 * ca.exp(x[0]), l0  # noqa: E741  (only cp l^2 matters)
+    mu0 = settings.tire.mu_default
+    if est_mu:
+        # Start mu from the largest utilisation seen (it is at least that).
+        util = max(np.max(np.abs(d.Ff)) / (2 * veh.Fz_front),
+                   np.max(np.abs(d.Fr)) / (2 * veh.Fz_rear))
+        mu0 = float(np.clip(max(mu0, 1.05 * util), 0.05, 2.0))
+        mu = mu0 * ca.exp(x[-1])
+    else:
+        mu = ca.DM(d.mu_ref)
+    Ff_m, Fr_m, tau_m = tire_model(d, veh, cp, l, mu)  # noqa: N806
+    seg = d.seg_id
+    order = np.argsort(seg, kind="stable")
+    groups_meas = [("Ff", d.Ff, Ff_m, "N"), ("Fr", d.Fr, Fr_m, "N")]
+    if with_tau:
+        groups_meas.append(("tau_a", d.tau, tau_m, "N m"))
+    scale = {"Ff": 1000.0, "Fr": 1000.0, "tau_a": 10.0}
+    floor = dict(scale)
+    lbx = np.full(len(names), -3.0)
+    ubx = np.full(len(names), 3.0)
+    if est_mu:
+        lbx[-1], ubx[-1] = np.log(0.05 / mu0), np.log(2.0 / mu0)
+    x0 = np.zeros(len(names))
+    sol = None
+    for _stage in range(2):
+        res = ca.vertcat(*[(ca.DM(meas[order]) - mod[order]) / scale[g]
+                           for g, meas, mod, _ in groups_meas])
+        sol = solve_least_squares(x, res, x0, lbx, ubx, max_iter=settings.tire.max_iter,
+                                  verbose=verbose, name="tire_fit")
+        x0 = sol.x
+        n = len(d.Ff)
+        for k, (g, *_rest) in enumerate(groups_meas):
+            scale[g] = max(rms(sol.residuals[k * n:(k + 1) * n]) * scale[g], 1e-4 * floor[g])
+    n = len(d.Ff)
+    J = jacobian(x, res, sol.x)  # noqa: N806
+    # correlation groups: each residual group x each segment (contiguous after sorting)
+    ranges = []
+    seg_sorted = seg[order]
+    for k in range(len(groups_meas)):
+        for s in np.unique(seg_sorted):
+            idx = np.flatnonzero(seg_sorted == s)
+            ranges.append((k * n + int(idx[0]), k * n + int(idx[-1]) + 1))
+    lag = int(round(settings.uncertainty.max_lag / 0.05))
+    cov, info = covariance(J, sol.residuals, ranges, max_lag=lag,
+                           clusters=np.tile(seg_sorted, len(groups_meas)))
+    resid_rms = {g: rms(sol.residuals[k * n:(k + 1) * n]) * scale[g]
+                 for k, (g, *_r) in enumerate(groups_meas)}
+    # after re-weighting, scale[g] is the group rms; residual_rms in physical units:
+    resid_rms = {g: scale[g] for g, *_r in groups_meas}
+    xs = sol.x
+    ests = []
+    notes = []
+    rms_f = float(np.sqrt(0.5 * (scale["Ff"] ** 2 + scale["Fr"] ** 2)))
+    common = {"z": z, "n_samples": n, "n_segments": d.n_segments, "sol": sol}
+    if with_tau:
+        cp_v, l_v = cp0 * np.exp(xs[0]), l0 * np.exp(xs[1])
+        ests.append(make_estimate("tire.cp", cp_v, cp_v * np.sqrt(cov[0, 0]), "N/m^2",
+                                  residual_rms=rms_f, **common))
+        ests.append(make_estimate("tire.l", l_v, l_v * np.sqrt(cov[1, 1]), "m",
+                                  residual_rms=resid_rms["tau_a"], **common,
+                                  note=f"separated from cp by the aligning moment "
+                                       f"({d.tau_source})"))
+        cpl2 = cp_v * l_v**2
+        g = np.zeros(len(names))
+        g[0], g[1] = cpl2, 2 * cpl2
+        ests.append(make_estimate("tire.cp_l2", cpl2, delta_method(g, cov), "N",
+                                  residual_rms=rms_f, **common))
+    else:
+        cpl2 = cp0 * np.exp(xs[0]) * l0**2
+        g = np.zeros(len(names))
+        g[0] = cpl2
+        ests.append(make_estimate("tire.cp_l2", cpl2, delta_method(g, cov), "N",
+                                  residual_rms=rms_f, **common,
+                                  note="lateral force depends on cp and l only through cp l^2"))
+        txt = ("l is not identifiable from this log: it has no aligning-moment "
+               "measurement (tau_a_ref) nor steering torques (tau_s, tau_m) for Eq. 5; the "
+               "lateral force depends on cp and l only through cp*l^2")
+        ests.append(make_estimate("tire.l", None, None, "m", residual_rms=None,
+                                  identifiable=False, note=txt, **common))
+        ests.append(make_estimate("tire.cp", None, None, "N/m^2", residual_rms=None,
+                                  identifiable=False, note="only cp*l^2 is identifiable "
+                                  "(see tire.l)", **common))
+        notes.append(txt + f". The vehicle file keeps l = {l0:g} m from the base file and "
+                     f"sets cp = cp_l2 / l^2 so that the cornering stiffness is the "
+                     f"identified one.")
+    if est_mu:
+        mu_v = mu0 * np.exp(xs[-1])
+        mu_std = mu_v * np.sqrt(cov[-1, -1])
+        ok = mu_std / mu_v < settings.tire.mu_identifiable_rel_std
+        note = ("mu of the test surface from the shape/saturation of the curves" if ok else
+                "mu poorly determined: the curves do not approach saturation")
+        ests.append(make_estimate("mu_test_surface", mu_v, mu_std, "-", residual_rms=rms_f,
+                                  identifiable=bool(ok), note=note, **common))
+        notes.append(note)
+    else:
+        notes.append(f"mu fixed to the log's mu_ref (mean {np.mean(d.mu_ref):.3f})")
+    # plot data
+    Ff_f = ca.Function("m", [x], [Ff_m, Fr_m, tau_m])  # noqa: N806
+    pf, pr, pt = (np.asarray(v).ravel() for v in Ff_f(xs))
+    plot = {"alpha_f": 0.5 * (d.alpha["fl"] + d.alpha["fr"]),
+            "alpha_r": 0.5 * (d.alpha["rl"] + d.alpha["rr"]),
+            "Ff_meas": d.Ff, "Fr_meas": d.Fr, "Ff_model": pf, "Fr_model": pr,
+            "tau_meas": d.tau, "tau_model": pt, "Fz_f": d.Fz["fl"] + d.Fz["fr"],
+            "Fz_r": d.Fz["rl"] + d.Fz["rr"]}
+    if not d.combined:
+        notes.append("pure-slip Brush (no wheel speeds: the drive force of the driven "
+                     "axle is not modelled; Fy of that axle may be up to ~6 % low near "
+                     "the limit)")
+    log.info("tire fit: %s, bandwidth %d", {e.name: e.value for e in ests}, info["bandwidth"])
+    return FitResult("tire", tuple(ests), sol.success, sol.status, sol.iterations,
+                     sol.wall_time, resid_rms, n, d.n_segments, tuple(notes), plot)

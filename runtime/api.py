@@ -1,0 +1,198 @@
+"""The estimator as users call it: ``Estimator.step`` and ``Estimator.run(log)``.
+
+Backends: ``c`` (default; the generated code in a shared library through
+:mod:`frictionlab.runtime.native`) and ``casadi`` (the same step Function
+evaluated by CasADi -- the reference the C backend is tested against).
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from frictionlab.errors import UserInputError
+from frictionlab.models.parameters import ObserverGains, VehicleParameters
+from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build, find_compiler
+from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, build_step
+from frictionlab.runtime.modes import MODES
+from frictionlab.runtime.native import NativeEstimator
+from frictionlab.runtime.settings import EstimatorSettings
+from frictionlab.runtime.stability import choose_substeps
+
+log = logging.getLogger(__name__)
+
+METHODS = {
+    "integrated": ("enable_lateral", "enable_aligning_peak", "enable_long_small_slip",
+                   "enable_long_large_slip"),
+    "lateral": ("enable_lateral", "enable_aligning_peak"),
+    "longitudinal": ("enable_long_small_slip", "enable_long_large_slip"),
+}
+"""Estimator variants: which of the Table 3 estimators may be selected."""
+
+LATERAL_COLUMNS = ("t", "vx", "ax", "ay", "r", "delta", "tau_s", "tau_m")
+WHEEL_COLUMNS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
+CHUNK = 4096
+"""Samples per call of the CasADi batch (``mapaccum``) in the ``casadi`` backend."""
+
+
+@dataclass(frozen=True)
+class EstimateResult:
+    """Estimates over a log: arrays of equal length; ``mode`` holds the numeric codes."""
+
+    t: np.ndarray
+    mu_hat: np.ndarray
+    alpha_f_hat: np.ndarray
+    mode: np.ndarray
+    mu_lower: np.ndarray
+
+    @property
+    def mode_names(self) -> list[str]:
+        """Mode of each sample by name (:data:`frictionlab.runtime.modes.MODES`)."""
+        return [MODES[int(round(m))] for m in self.mode]
+
+
+def method_flags(method: str, has_wheel_speeds: bool, has_delta_dot: bool) -> np.ndarray:
+    """Flag vector (:data:`FLAG_NAMES`) of an estimator variant and the available channels."""
+    if method not in METHODS:
+        raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+    on = set(METHODS[method])
+    vals = {n: float(n in on) for n in FLAG_NAMES}
+    vals.update(has_wheel_speeds=float(has_wheel_speeds), has_delta_dot=float(has_delta_dot),
+                reset=0.0)
+    return np.array([vals[n] for n in FLAG_NAMES])
+
+
+def measurement_matrix(log: Mapping[str, np.ndarray]) -> tuple[np.ndarray, bool, bool]:
+    """``(meas (n, n_meas), has_wheel_speeds, has_delta_dot)`` from canonical log columns.
+
+    Missing optional channels are zero-filled and flagged (no wheel speeds: lateral
+    estimation only, with a warning); a missing lateral channel is an error.
+    """
+    missing = [c for c in LATERAL_COLUMNS if c not in log]
+    if missing:
+        raise UserInputError(f"the log lacks {missing}: every estimator needs "
+                             f"{list(LATERAL_COLUMNS)}")
+    n = len(log["t"])
+    has_w = all(c in log for c in WHEEL_COLUMNS)
+    if not has_w:
+        warnings.warn("no wheel speeds in the log: longitudinal estimators disabled, lateral "
+                      "estimation only", stacklevel=2)
+    has_dd = "delta_dot" in log
+    cols = []
+    for name in MEAS_NAMES:
+        if name in log and (name not in WHEEL_COLUMNS or has_w):
+            cols.append(np.asarray(log[name], dtype=float))
+        else:
+            cols.append(np.zeros(n))
+    meas = np.column_stack(cols)
+    if not np.all(np.isfinite(meas)):
+        raise UserInputError("the log has non-finite values; the estimator needs finite inputs")
+    return meas, has_w, has_dd
+
+
+def sample_intervals(t: np.ndarray, nominal: float) -> np.ndarray:
+    """``dt`` per sample [s]: the first is the nominal interval."""
+    t = np.asarray(t, dtype=float)
+    return np.concatenate([[nominal], np.diff(t)]) if len(t) else np.zeros(0)
+
+
+class Estimator:
+    """The integrated estimator (Table 3, Fig. 13) for one vehicle and gain set.
+
+    Parameters
+    ----------
+    vehicle, gains, settings : the configs (their content hash keys the build)
+    backend : ``"c"`` or ``"casadi"``
+    build_dir : build folder for the C backend (default: the cache, keyed by the hash)
+    method : ``integrated``, ``lateral`` or ``longitudinal`` (:data:`METHODS`)
+    """
+
+    def __init__(self, vehicle: VehicleParameters, gains: ObserverGains,
+                 settings: EstimatorSettings, backend: str = "c",
+                 build_dir: str | Path | None = None, method: str = "integrated"):
+        if backend not in ("c", "casadi"):
+            raise UserInputError(f"unknown backend {backend!r}; expected 'c' or 'casadi'")
+        if method not in METHODS:
+            raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+        self.backend, self.method, self.settings = backend, method, settings
+        self._inputs = BuildInputs(vehicle, gains, settings)
+        self.build: BuildInfo | None = None
+        self._native: NativeEstimator | None = None
+        if backend == "c":
+            self.build = ensure_build(self._inputs, Path(build_dir) if build_dir else None)
+            self._native = NativeEstimator(self.build.folder, self._inputs.key(find_compiler()))
+            self.memory_names = tuple(self.build.manifest["layout"]["memory"])
+            self._mem = self._native.initial_memory()
+        else:
+            choice = choose_substeps(vehicle, gains, settings)
+            self._step = build_step(vehicle, gains, settings, choice.n_sub)
+            self.memory_names = self._step.memory
+            self._mem = self._step.initial_memory.copy()
+            self._batch: dict[int, ca.Function] = {}
+
+    # -- state -------------------------------------------------------------------
+    @property
+    def memory(self) -> np.ndarray:
+        """A copy of the estimator memory."""
+        return self._mem.copy()
+
+    def reset(self) -> None:
+        """Forget everything (back to the memory before the first sample)."""
+        self._mem = (self._native.initial_memory() if self._native is not None
+                     else self._step.initial_memory.copy())
+
+    # -- evaluation ----------------------------------------------------------------
+    def step(self, meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
+        """One sample: ``meas`` in the order of :data:`MEAS_NAMES`; returns
+        ``(mu_hat, alpha_f_hat, mode, mu_lower)``."""
+        if flags is None:
+            flags = method_flags(self.method, True, False)
+        if self._native is not None:
+            return self._native.step(self._mem, meas, flags, dt).copy()
+        mem, out = self._step.function(self._mem, meas, flags, dt)
+        self._mem = np.asarray(mem).ravel()
+        return np.asarray(out).ravel()
+
+    def run_arrays(self, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray) -> np.ndarray:
+        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) -> (n, 4)."""
+        if self._native is not None:
+            return self._native.run(self._mem, meas, flags, dt)
+        n = len(dt)
+        outs = []
+        for i0 in range(0, n, CHUNK):
+            i1 = min(n, i0 + CHUNK)
+            m = i1 - i0
+            if m not in self._batch:
+                self._batch[m] = self._step.function.mapaccum(m)
+            mem, out = self._batch[m](self._mem, meas[i0:i1].T, flags[i0:i1].T, dt[i0:i1])
+            self._mem = np.asarray(mem)[:, -1].ravel()
+            outs.append(np.asarray(out).T)
+        return np.vstack(outs) if outs else np.zeros((0, 4))
+
+    def run(self, log: Mapping[str, np.ndarray]) -> EstimateResult:
+        """Estimate over a whole log (canonical columns) from the current memory."""
+        meas, has_w, has_dd = measurement_matrix(log)
+        t = np.asarray(log["t"], dtype=float)
+        dt = sample_intervals(t, 1.0 / self.settings.rate)
+        flags = np.tile(method_flags(self.method, has_w, has_dd), (len(t), 1))
+        out = self.run_arrays(meas, flags, dt)
+        return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
+                              out[:, 3].copy())
+
+    def close(self) -> None:
+        """Release the native library."""
+        if self._native is not None:
+            self._native.close()
+            self._native = None
+
+    def __enter__(self) -> Estimator:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,81 @@
+"""The estimator's lateral model: Eq. 36 with per-wheel combined-slip Brush tires.
+
+Compared with the paper's observer model (Eq. 20/36 with static axle loads) this
+one takes per-wheel normal loads (load transfer from measured ``ax``, ``ay``) and
+uses the vehicle's K(mu) map as the longitudinal slip stiffness of the Brush tire,
+as the truth of :mod:`frictionlab.models.four_wheel` does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from frictionlab.models.brush import brush_combined_slip
+from frictionlab.models.longitudinal import stiffness_from_mu
+from frictionlab.models.parameters import VehicleParameters
+from frictionlab.models.vehicle import front_slip_angle_rate, rear_slip_angle
+
+
+@dataclass(frozen=True)
+class WheelInputs:
+    """Per-wheel slip ratios [-] and loads [N] (order fl, fr, rl, rr)."""
+
+    kappa: tuple
+    Fz: tuple  # noqa: N815
+
+
+def wheel_loads(veh: VehicleParameters, ax, ay, load_transfer: bool) -> tuple:
+    """Per-wheel normal loads ``(fl, fr, rl, rr)`` [N].
+
+    Static loads plus, with ``load_transfer``, the longitudinal transfer
+    ``m ax h / (2L)`` per wheel and the lateral transfer ``m ay h / w`` split by
+    static axle load (ay > 0 loads the right wheels), each floored at 10 % of static.
+    """
+    fzf, fzr = veh.Fz_front, veh.Fz_rear
+    if not load_transfer:
+        return (fzf, fzf, fzr, fzr)
+    L, h, w, m = veh.wheelbase, veh.cg_height, veh.track, veh.mass  # noqa: N806
+    dlong = m * ax * h / (2.0 * L)
+    dlat = m * ay * h / w
+    dlat_f, dlat_r = dlat * veh.b / L, dlat * veh.a / L
+    loads = (fzf - dlong - 0.5 * dlat_f, fzf - dlong + 0.5 * dlat_f,
+             fzr + dlong - 0.5 * dlat_r, fzr + dlong + 0.5 * dlat_r)
+    floors = (0.1 * fzf, 0.1 * fzf, 0.1 * fzr, 0.1 * fzr)
+    return tuple(ca.fmax(fz, lo) for fz, lo in zip(loads, floors, strict=True))
+
+
+def lateral_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,
+                  veh: VehicleParameters):
+    """``(f, h)`` of the combined-slip observer (Eqs. 34-36).
+
+    Parameters
+    ----------
+    alpha_f : front slip angle [rad]
+    mu : friction coefficient [-]
+    vx, r, delta, delta_dot : speed [m/s], yaw rate [rad/s], steer [rad], steer rate [rad/s]
+    wheels : per-wheel slip ratios and loads
+    veh : vehicle parameters (numbers; baked into generated code)
+
+    Returns
+    -------
+    f : d alpha_f / dt [rad/s] (Eq. 36 without the correction terms)
+    h : vertcat(Fyf + Fyr [N], tau_a,tot [N m]) -- compared with (m ay, tau_a,tot)
+    """
+    smap = veh.longitudinal.stiffness_map
+    C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
+    alpha_r = rear_slip_angle(alpha_f, r, vx, delta, veh.a, veh.b)
+    cp, l = veh.tire.cp, veh.tire.l  # noqa: E741
+    k, fz = wheels.kappa, wheels.Fz
+    fl = brush_combined_slip(k[0], alpha_f, mu, fz[0], cp, l, C_kappa)
+    fr = brush_combined_slip(k[1], alpha_f, mu, fz[1], cp, l, C_kappa)
+    rl = brush_combined_slip(k[2], alpha_r, mu, fz[2], cp, l, C_kappa)
+    rr = brush_combined_slip(k[3], alpha_r, mu, fz[3], cp, l, C_kappa)
+    Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
+    Fyr = rl[1] + rr[1]  # noqa: N806
+    f = front_slip_angle_rate(Fyf, Fyr, vx, r, delta_dot, veh.mass, veh.yaw_inertia,
+                              veh.a, veh.b, Fx_left=fl[0] + rl[0], Fx_right=fr[0] + rr[0],
+                              w=veh.track)
+    return f, ca.vertcat(Fyf + Fyr, fl[2] + fr[2])
+

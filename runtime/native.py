@@ -1,0 +1,152 @@
+"""The ctypes layer: the only module that touches native code.
+
+:class:`NativeEstimator` loads a published build only after checking that its
+manifest matches the configs in use (content hash), that the library file is the
+one the manifest names (sha256) and lies inside the build folder, and that the
+dimensions the library reports equal the manifest's layout.  Every symbol is bound
+once with its argtypes/restype; arrays are made C-contiguous float64 of checked
+shape before a pointer is taken, and kept alive for the duration of the call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+from pathlib import Path
+
+import numpy as np
+
+from frictionlab.errors import FrictionlabFailure, UserInputError
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+_LL_P = ctypes.POINTER(ctypes.c_longlong)
+
+
+class LibraryMismatchError(UserInputError):
+    """A build folder does not hold a library for the configs in use (or was tampered with)."""
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(_DOUBLE_P)
+
+
+class NativeEstimator:
+    """A loaded estimator library (one per build; close it or use ``with``).
+
+    Parameters
+    ----------
+    folder : build folder holding ``manifest.json`` and the library
+    expected_key : the build key of the configs in use; the manifest must carry it
+    """
+
+    def __init__(self, folder: Path, expected_key: str):
+        import hashlib
+
+        folder = Path(folder).resolve()
+        mpath = folder / "manifest.json"
+        try:
+            manifest = json.loads(mpath.read_text())
+        except (OSError, ValueError) as exc:
+            raise LibraryMismatchError(f"{mpath}: missing or unreadable manifest ({exc})") from None
+        if manifest.get("build_key") != expected_key:
+            raise LibraryMismatchError(
+                f"{folder}: the build is for other configs or versions (manifest key "
+                f"{str(manifest.get('build_key'))[:12]}..., expected {expected_key[:12]}...); "
+                "rebuild it with 'frictionlab codegen'")
+        lib_path = (folder / manifest["library"]["file"]).resolve()
+        if lib_path.parent != folder:
+            raise LibraryMismatchError(f"{lib_path}: the library is not inside {folder}")
+        if not lib_path.is_file():
+            raise LibraryMismatchError(f"{lib_path}: library file missing")
+        digest = hashlib.sha256(lib_path.read_bytes()).hexdigest()
+        if digest != manifest["library"]["sha256"]:
+            raise LibraryMismatchError(f"{lib_path}: sha256 differs from the manifest "
+                                       "(modified after the build)")
+        self.manifest = manifest
+        self._lib = ctypes.CDLL(str(lib_path))
+        fns = manifest["functions"]
+        self._dims = self._bind(fns["dims"], None, [_LL_P])
+        self._init = self._bind(fns["init"], None, [_DOUBLE_P])
+        self._step1 = self._bind(fns["step1"], ctypes.c_int,
+                                 [_DOUBLE_P, _DOUBLE_P, _DOUBLE_P, ctypes.c_double, _DOUBLE_P,
+                                  _DOUBLE_P])
+        self._run = self._bind(fns["run"], ctypes.c_int,
+                               [ctypes.c_longlong, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
+                                _DOUBLE_P])
+        dims = np.zeros(4, dtype=np.longlong)
+        self._dims(dims.ctypes.data_as(_LL_P))
+        layout = manifest["layout"]
+        expected = [len(layout[k]) for k in ("memory", "measurements", "flags", "outputs")]
+        if list(dims) != expected:
+            raise LibraryMismatchError(f"{lib_path}: library dimensions {list(dims)} differ "
+                                       f"from the manifest {expected}")
+        self.n_mem, self.n_meas, self.n_flags, self.n_out = (int(d) for d in dims)
+        self._out1 = np.zeros(self.n_out)
+
+    def _bind(self, name: str, restype, argtypes):
+        try:
+            fn = getattr(self._lib, name)
+        except AttributeError:
+            raise LibraryMismatchError(f"symbol {name} missing from the library") from None
+        fn.restype = restype
+        fn.argtypes = argtypes
+        return fn
+
+    def _check(self, name: str, a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        if a.shape != shape:
+            raise UserInputError(f"{name}: shape {a.shape}, expected {shape}")
+        return a
+
+    def initial_memory(self) -> np.ndarray:
+        """The memory before the first sample (written by the library)."""
+        mem = np.zeros(self.n_mem)
+        self._init(_ptr(mem))
+        return mem
+
+    def step(self, mem: np.ndarray, meas: np.ndarray, flags: np.ndarray, dt: float) -> np.ndarray:
+        """One sample: updates ``mem`` in place, returns the output vector (a view, copy it)."""
+        if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64 and mem.flags.c_contiguous
+                and mem.shape == (self.n_mem,)):
+            raise UserInputError(f"mem: need a C-contiguous float64 array of shape ({self.n_mem},)")
+        meas = self._check("meas", meas, (self.n_meas,))
+        flags = self._check("flags", flags, (self.n_flags,))
+        if self._step1(_ptr(mem), _ptr(meas), _ptr(flags), float(dt), _ptr(mem),
+                       _ptr(self._out1)) != 0:
+            raise FrictionlabFailure("the estimator step returned an error")
+        return self._out1
+
+    def run(self, mem: np.ndarray, meas: np.ndarray, flags: np.ndarray,
+            dt: np.ndarray) -> np.ndarray:
+        """Many samples in one call: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,).
+
+        ``mem`` (float64, C-contiguous) is updated in place; returns ``out`` (n, n_out).
+        """
+        n = int(np.shape(dt)[0])
+        if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64 and mem.flags.c_contiguous
+                and mem.shape == (self.n_mem,)):
+            raise UserInputError(f"mem: need a C-contiguous float64 array of shape ({self.n_mem},)")
+        meas = self._check("meas", meas, (n, self.n_meas))
+        flags = self._check("flags", flags, (n, self.n_flags))
+        dt = self._check("dt", dt, (n,))
+        out = np.empty((n, self.n_out))
+        if self._run(n, _ptr(meas), _ptr(flags), _ptr(dt), _ptr(mem), _ptr(out)) != 0:
+            raise FrictionlabFailure("the estimator batch returned an error")
+        return out
+
+    def close(self) -> None:
+        """Release the library handle (the object is unusable afterwards)."""
+        lib, self._lib = getattr(self, "_lib", None), None
+        if lib is not None:
+            import _ctypes
+
+            try:
+                _ctypes.dlclose(lib._handle)
+            except (AttributeError, OSError):  # not on every platform
+                pass
+
+    def __enter__(self) -> NativeEstimator:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,70 @@
+"""Settings of the integrated estimator (``configs/estimator/*.yaml``).
+
+Thresholds of the switching logic (Fig. 13, Table 3), filters, RLS forgetting
+factors and the output range.  The paper gives no numbers for any of them; the
+defaults and their reasons are in ``docs/estimator.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+def _num(unit: str, doc: str, **bounds: float) -> Any:
+    return field(metadata={"unit": unit, "doc": doc, **bounds})
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """A whole estimator file."""
+
+    rate: float = _num("Hz", "nominal sample rate (sets the RK4 sub-steps)", gt=0.0, le=10000.0)
+    mu_min: float = _num("-", "lower clamp of mu_hat", gt=0.0, lt=1.0)
+    mu_max: float = _num("-", "upper clamp of mu_hat", gt=0.1, le=2.0)
+    mu_init: float = _num("-", "mu_hat before any excitation", gt=0.0, le=2.0)
+    min_speed: float = _num("m/s", "low-speed guard: below it every estimate is held", gt=0.0)
+    # preprocessing
+    filter_bandwidth: float = _num("Hz", "state-variable filter for delta_dot, delta_ddot and "
+                                   "the steering torques (Eq. 5 sensor)", gt=0.0)
+    filter_damping: float = _num("-", "damping ratio of the state-variable filter", gt=0.0)
+    load_transfer: bool = field(metadata={"doc": "per-wheel loads from measured ax, ay "
+                                          "(cg_height, track) in the observer"})
+    speed_reference: str = field(metadata={
+        "doc": "speed used for slip ratios: undriven wheel speeds or vx",
+        "choices": ("undriven_wheels", "vx")})
+    # lateral observer (Eq. 36) -- medium lateral excitation
+    lateral_alpha_bar_min: float = _num("-", "min |alpha_f|/alpha_f,sl for the observer", ge=0.0)
+    lateral_alpha_bar_max: float = _num("-", "max |alpha|/alpha_sl (robust stability region)",
+                                        gt=0.0, le=1.0)
+    lateral_ay_min: float = _num("m/s^2", "min |ay| for the observer", ge=0.0)
+    slip_correction_outside_lateral: bool = field(metadata={
+        "doc": "outside the lateral mode correct alpha_f with the lateral-force channel "
+               "(l1 e1); false gives the paper's open-loop observer (Eq. 37)"})
+    # aligning-moment peak (Eqs. 25-26) -- large lateral excitation
+    peak_window: float = _num("s", "sliding window t_h of the moment maximum (Eq. 26)", gt=0.0)
+    peak_blocks: int = field(metadata={"doc": "block maxima the window is kept in", "ge": 2,
+                                       "le": 64})
+    peak_rho: float = _num("-", "|rho_f| beyond which the moment peak has been passed", gt=0.0,
+                           lt=1.0)
+    peak_margin: float = _num("-", "factor applied to the moment lower bound (noise)", gt=0.0,
+                              le=1.0)
+    moment_filter: float = _num("Hz", "low-pass of |tau_a,tot| before the window maximum",
+                                gt=0.0)
+    # longitudinal
+    kappa_small_min: float = _num("-", "min driven slip for the small-slip RLS", ge=0.0)
+    kappa_small_max: float = _num("-", "max driven slip for the small-slip RLS (Eq. 29)", gt=0.0)
+    kappa_large: float = _num("-", "min driven slip for the large-slip RLS (Eq. 33)", gt=0.0)
+    longitudinal_ay_max: float = _num("m/s^2", "max |ay| for the longitudinal estimators",
+                                      gt=0.0)
+    rls_forgetting: float = _num("-", "forgetting factor of the small-slip RLS", gt=0.0, le=1.0)
+    rls_p0: float = _num("N^2 ...", "initial covariance of the normalised stiffness", gt=0.0)
+    rls_min_samples: float = _num("s", "time of small-slip data before the RLS drives mu_hat",
+                                  ge=0.0)
+    large_slip_forgetting: float = _num("-", "forgetting factor of the large-slip RLS", gt=0.0,
+                                        le=1.0)
+    slip_filter: float = _num("Hz", "low-pass of the slip ratio used for switching", gt=0.0)
+    # switching
+    min_dwell: float = _num("s", "minimum time in a mode before switching again", ge=0.0)
+    rk4_margin: float = _num("-", "target |lambda_max| dt_sub (RK4 is stable below 2.78)",
+                             gt=0.0, lt=2.78)

@@ -1,0 +1,103 @@
+"""CLI, messages and failure handling of ``frictionlab identify``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_identification_support import BASE, truth_log
+
+from frictionlab.cli import main
+from frictionlab.config import load_dataclass, load_vehicle, resolve_config
+from frictionlab.errors import FrictionlabFailure, UserInputError
+from frictionlab.identification.api import identify
+from frictionlab.identification.segments import detect_segments
+from frictionlab.identification.settings import IdentificationSettings
+from frictionlab.logs import read_log, write_log
+
+REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" / \
+    "log.csv"
+
+
+def _settings():
+    return load_dataclass(resolve_config("default", "identification"), IdentificationSettings)
+
+
+def test_settings_file_loads():
+    s = _settings()
+    assert s.segments.steady_min_ay == 2.0
+
+
+def test_missing_excitation_message():
+    lg = truth_log("coast_down")
+    with pytest.raises(UserInputError, match="no steady-state cornering above 2 m/s"):
+        identify([lg], load_vehicle(BASE), _settings(), only="tire")
+
+
+def test_segments_of_scenarios():
+    veh = load_vehicle(BASE)
+    rep = detect_segments(truth_log("steering_transient"), veh, _settings())
+    assert len(rep.of("transient")) >= 1
+    rep = detect_segments(truth_log("coast_down"), veh, _settings())
+    assert len(rep.of("coast_down")) == 1
+
+
+def test_solver_failure_is_reported_and_nothing_written(tmp_path):
+    s = _settings()
+    s = replace(s, tire=replace(s.tire, max_iter=1))
+    with pytest.raises(FrictionlabFailure, match="status"):
+        identify([truth_log("steady_state_test")], load_vehicle(BASE), s, only="tire")
+    cfg = tmp_path / "cfg.yaml"
+    text = resolve_config("default", "identification").read_text()
+    cfg.write_text(text.replace("max_iter: 200\nsteering", "max_iter: 1\nsteering"))
+    write_log(truth_log("steady_state_test"), tmp_path / "ss.csv")
+    code = main(["identify", str(tmp_path / "ss.csv"), "--vehicle", BASE, "--only", "tire",
+                 "--config", str(cfg), "--out", str(tmp_path / "o.yaml")])
+    assert code == 1
+    assert not (tmp_path / "o.yaml").exists()
+
+
+def test_cli_steering_only(tmp_path, capsys):
+    write_log(truth_log("steering_transient"), tmp_path / "st.csv")
+    code = main(["identify", str(tmp_path / "st.csv"), "--vehicle", BASE, "--only", "steering",
+                 "--out", str(tmp_path / "o.yaml"), "--report", str(tmp_path / "rep")])
+    assert code == 0
+    data = json.loads((tmp_path / "o.report.json").read_text())
+    names = [p["name"] for p in data["parameters"]]
+    assert "steering.J_eff" in names
+    assert (tmp_path / "rep" / "report.md").is_file()
+    assert load_vehicle(tmp_path / "o.yaml").steering.J_eff == pytest.approx(3.2, rel=0.05)
+    assert "wrote" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not REAL_LOG.is_file(), reason="real log not available")
+def test_real_log_tire_only(tmp_path):
+    lg = read_log(REAL_LOG, require="any").slice_time(150.0, 330.0)
+    write_log(lg, tmp_path / "real.csv")
+    cfg = tmp_path / "track.yaml"
+    text = resolve_config("default", "identification").read_text()
+    for a, b in (("steady_max_r_std: 0.01", "steady_max_r_std: 0.04"),
+                 ("steady_max_delta_std: 0.002", "steady_max_delta_std: 0.006"),
+                 ("steady_max_vx_std: 0.15", "steady_max_vx_std: 1.0"),
+                 ("steady_min_duration: 2.0", "steady_min_duration: 1.0")):
+        text = text.replace(a, b)
+    cfg.write_text(text)
+    base = tmp_path / "car.yaml"
+    veh = load_vehicle(BASE)
+    from frictionlab.config import save_yaml
+    save_yaml(replace(veh, name="MBDS track car", mass=982.0, yaw_inertia=1606.0, a=1.33,
+                      b=1.07, track=1.35, cg_height=0.4), base)
+    code = main(["identify", str(tmp_path / "real.csv"), "--vehicle", str(base), "--only",
+                 "tire", "--config", str(cfg), "--out", str(tmp_path / "real_id.yaml"),
+                 "--report", str(tmp_path / "rep")])
+    assert code == 0
+    data = json.loads((tmp_path / "real_id.report.json").read_text())
+    tire = next(f for f in data["fits"] if f["name"] == "tire")
+    assert set(tire["residual_rms"]) == {"Ff", "Fr"}
+    assert np.isfinite(tire["residual_rms"]["Ff"])
+    ell = next(p for p in data["parameters"] if p["name"] == "tire.l")
+    assert ell["value"] is None and not ell["identifiable"]
+    assert (tmp_path / "rep" / "tire_alpha_F.png").is_file()
