@@ -73,7 +73,8 @@ __all__ = [
 
 T = TypeVar("T")
 
-CONFIG_KINDS = ("vehicles", "gains", "simulator", "design", "estimator", "identification")
+CONFIG_KINDS = ("vehicles", "gains", "simulator", "design", "estimator", "identification", "run",
+                "channel_maps")
 """Sub-folders of the packaged ``frictionlab.configs`` that :func:`resolve_config` knows."""
 
 DEFAULT_VEHICLE = "jaguar_s_type"

@@ -97,3 +97,85 @@ def mode_occupancy(modes: Sequence[str], names: Sequence[str]) -> dict[str, floa
 def as_dict(patches: Sequence[PatchMetrics]) -> list[Mapping[str, float | None]]:
     """Plain dicts (for JSON)."""
     return [dict(vars(p)) for p in patches]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """All metrics of one estimate against one log.
+
+    Attributes
+    ----------
+    patches : per surface patch metrics
+    mean_steady_state_error : mean over patches [-]
+    mean_delay : mean over surface changes [s]; a change never tracked within its
+        patch counts with the patch duration (and is counted in ``untracked``)
+    untracked : number of changes never tracked
+    mode_occupancy : fraction of samples per mode
+    valid_fraction : fraction of samples where an estimator updates mu (mode not
+        ``open_loop``)
+    alpha_f_rmse : rms error of the slip-angle estimate against the one computed
+        from ``vy_ref`` [rad], or None without ``vy_ref``
+    """
+
+    patches: tuple[PatchMetrics, ...]
+    mean_steady_state_error: float
+    mean_delay: float | None
+    untracked: int
+    mode_occupancy: Mapping[str, float]
+    valid_fraction: float
+    alpha_f_rmse: float | None
+
+    def as_dict(self) -> dict:
+        """Plain dict for JSON (``inf`` delays as None)."""
+        def clean(v):
+            return None if isinstance(v, float) and not np.isfinite(v) else v
+
+        return {
+            "patches": [{k: clean(v) for k, v in vars(p).items()} for p in self.patches],
+            "mean_steady_state_error": self.mean_steady_state_error,
+            "mean_delay": self.mean_delay, "untracked_changes": self.untracked,
+            "mode_occupancy": dict(self.mode_occupancy), "valid_fraction": self.valid_fraction,
+            "alpha_f_rmse_rad": self.alpha_f_rmse,
+        }
+
+
+def evaluate(t, mu_hat, modes: Sequence[str], log: Mapping[str, np.ndarray], a: float,
+             alpha_f_hat=None, mode_names: Sequence[str] = ()) -> Evaluation:
+    """Evaluate an estimate against a log with ``mu_ref`` (Fig. 23a metrics).
+
+    Parameters
+    ----------
+    t, mu_hat, modes : the estimate (times [s], friction [-], mode names)
+    log : the log (``t``, ``mu_ref``; ``vy_ref``, ``vx``, ``r``, ``delta`` for the slip angle)
+    a : CG to front axle [m] (slip angle from ``vy_ref``, Eq. 2)
+    alpha_f_hat : slip-angle estimate [rad], optional
+    mode_names : every mode name, for the occupancy table
+    """
+    t = np.asarray(t, dtype=float)
+    if "mu_ref" not in log:
+        raise ValueError("the log has no mu_ref column: nothing to evaluate against")
+    if len(t) != len(log["t"]) or np.max(np.abs(t - np.asarray(log["t"]))) > 1e-6:
+        raise ValueError("the estimate and the log have different time bases")
+    patches = evaluate_patches(t, mu_hat, log["mu_ref"])
+    sse = float(np.mean([p.steady_state_error for p in patches])) if patches else float("nan")
+    delays, untracked = [], 0
+    for p in patches:
+        if p.delay is None:
+            continue
+        if np.isfinite(p.delay):
+            delays.append(p.delay)
+        else:
+            untracked += 1
+            delays.append(p.t_end - p.t_start)
+    modes = list(modes)
+    occ = mode_occupancy(modes, mode_names or sorted(set(modes)))
+    valid = float(np.mean([m != "open_loop" for m in modes])) if modes else 0.0
+    rmse = None
+    if alpha_f_hat is not None and {"vy_ref", "vx", "r", "delta"} <= set(log):
+        vx = np.maximum(np.asarray(log["vx"]), 0.5)
+        ref = (np.asarray(log["vy_ref"]) + a * np.asarray(log["r"])) / vx - log["delta"]
+        moving = np.asarray(log["vx"]) > 3.0
+        if moving.any():
+            rmse = float(np.sqrt(np.mean((np.asarray(alpha_f_hat) - ref)[moving] ** 2)))
+    return Evaluation(tuple(patches), sse, float(np.mean(delays)) if delays else None,
+                      untracked, occ, valid, rmse)

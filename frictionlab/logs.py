@@ -44,7 +44,9 @@ __all__ = [
     "ExtraColumnsWarning",
     "Log",
     "LogError",
+    "log_header",
     "read_log",
+    "read_table",
     "validate_columns",
     "write_log",
 ]
@@ -810,6 +812,154 @@ def read_log(path: str | os.PathLike[str], require: str | Iterable[str] = ("late
             stacklevel=2,
         )
     return Log(columns, source=path, extra_columns=tuple(extras))
+
+
+# --------------------------------------------------------------------------- raw tables
+
+
+def log_header(path: str | os.PathLike[str]) -> list[str]:
+    """Column names of a CSV or Parquet file, in file order, without reading the data.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.csv`` or ``.parquet`` file.
+
+    Returns
+    -------
+    list of str
+        The header names (CSV: stripped of surrounding spaces).
+
+    Raises
+    ------
+    LogError
+        If the file is missing, a directory, unreadable, empty, or has an
+        unsupported extension.
+    """
+    path = Path(path)
+    fmt = _format_of(path)
+    if not path.exists():
+        raise LogError("no such file", path)
+    if path.is_dir():
+        raise LogError("is a directory, not a log file", path)
+    if fmt == "csv":
+        return _read_csv_header(path)[0]
+    try:
+        pfile = pq.ParquetFile(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise LogError(f"not a readable Parquet file: {exc}", path) from None
+    try:
+        return list(pfile.schema_arrow.names)
+    finally:
+        pfile.close()
+
+
+def read_table(path: str | os.PathLike[str], names: Iterable[str]) -> dict[str, np.ndarray]:
+    """Read named numeric columns of a CSV or Parquet file, keeping missing cells as NaN.
+
+    Unlike :func:`read_log`, the column names are free (vendor channel names) and a
+    missing value (an empty CSV cell, a Parquet null, ``nan``) is NaN instead of an
+    error, as in a multi-rate export where a slow channel fills every n-th row. Values
+    are not range-checked: the caller converts units first.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.csv`` or ``.parquet`` file.
+    names : iterable of str
+        Columns to read; each must appear exactly once in the header.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Name -> float64 samples (raw, in the file's units), one per data row.
+
+    Raises
+    ------
+    LogError
+        On a missing, empty or header-only file; a name absent from the header or
+        duplicated in it; a ragged CSV row; a non-numeric cell (naming the row); a
+        non-numeric Parquet column.
+    """
+    path = Path(path)
+    wanted = list(dict.fromkeys(names))
+    header = log_header(path)
+    where: dict[str, int] = {}
+    for name in wanted:
+        hits = [i for i, h in enumerate(header) if h == name]
+        if not hits:
+            listed = ", ".join(_shorten(n) or "''" for n in header[:30])
+            raise LogError(f"no column {name!r}; the file has: {listed or 'nothing'}",
+                           path, column=name, located=False)
+        if len(hits) > 1:
+            raise LogError(f"appears {len(hits)} times in the header", path, column=name)
+        where[name] = hits[0]
+    if _format_of(path) == "csv":
+        return _read_csv_lenient(path, header, where)
+    return _read_parquet_lenient(path, where)
+
+
+def _read_csv_lenient(path: Path, names: list[str], where: dict[str, int]) -> dict[str, np.ndarray]:
+    _, first_line_bytes = _read_csv_header(path)
+    if not first_line_bytes:
+        raise LogError("no data rows (the file has a header only)", path)
+    keys = [f"c{i}" for i in range(len(names))]
+    wanted = [keys[i] for i in sorted(set(where.values()))]
+    block_size = max(1 << 20, 2 * first_line_bytes)
+    try:
+        table = pacsv.read_csv(
+            path,
+            read_options=pacsv.ReadOptions(column_names=keys, skip_rows=1, block_size=block_size),
+            convert_options=pacsv.ConvertOptions(
+                column_types={k: pa.string() for k in wanted},
+                include_columns=wanted,
+                strings_can_be_null=False,
+            ),
+        )
+    except (pa.ArrowException, UnicodeError, OSError, ValueError) as exc:
+        _diagnose_csv(path, names, where, exc)
+    if table.num_rows == 0:
+        raise LogError("no data rows (the file has a header only)", path)
+    columns: dict[str, np.ndarray] = {}
+    for name, i in where.items():
+        raw = table.column(keys[i]).combine_chunks()
+        text = pc.utf8_trim_whitespace(raw)
+        empty = pc.equal(text, "")
+        text = pc.if_else(empty, pa.scalar("nan"), text)
+        try:
+            values = pc.cast(text, pa.float64())
+        except pa.ArrowInvalid:
+            j = _first_unparsable(text)
+            raise LogError(f"non-numeric value {_shorten(raw[j].as_py())!r}", path,
+                           column=name, rows=(j, j)) from None
+        columns[name] = values.to_numpy(zero_copy_only=False).astype(np.float64)
+    return columns
+
+
+def _read_parquet_lenient(path: Path, where: dict[str, int]) -> dict[str, np.ndarray]:
+    try:
+        pfile = pq.ParquetFile(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise LogError(f"not a readable Parquet file: {exc}", path) from None
+    try:
+        schema = pfile.schema_arrow
+        for name, i in where.items():
+            typ = schema.field(i).type
+            if not (pa.types.is_integer(typ) or pa.types.is_floating(typ)):
+                raise LogError(f"has type {typ}; expected a numeric column", path, column=name)
+        try:
+            table = pfile.read(columns=list(where))
+        except (pa.ArrowException, OSError, ValueError) as exc:
+            raise LogError(f"cannot read the Parquet data: {exc}", path) from None
+    finally:
+        pfile.close()
+    if table.num_rows == 0:
+        raise LogError("no data rows", path)
+    columns: dict[str, np.ndarray] = {}
+    for name in where:
+        col = pc.cast(table.column(name).combine_chunks(), pa.float64())
+        columns[name] = col.fill_null(float("nan")).to_numpy(zero_copy_only=False)
+    return columns
 
 
 # --------------------------------------------------------------------------- writing

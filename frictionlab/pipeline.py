@@ -1,10 +1,10 @@
 """The whole-workbench pipeline behind ``frictionlab run``.
 
-Each stage writes its artefacts into the run folder and reports progress via a
-callback; the report (``report.md``) is built from the files written, so that a
-run folder is self-describing.  Stages present so far: simulate and plot the
-maneuvers.  Later stages (identify, design, codegen, estimate, evaluate) join
-here as they land.
+truth vehicle (base x factors) -> simulate the identification maneuvers -> identify
+from the base -> design gains for the identified vehicle -> code generation ->
+simulate the evaluation maneuvers -> estimate with every method -> evaluate ->
+report.  Each stage writes its artefacts into the run folder and reports progress
+through a callback; the report is built from what the stages returned and wrote.
 """
 
 from __future__ import annotations
@@ -12,132 +12,285 @@ from __future__ import annotations
 import json
 import platform
 import time
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from frictionlab import __version__
-from frictionlab.config import save_yaml
-from frictionlab.logs import write_log
-from frictionlab.models.parameters import GRAVITY, VehicleParameters
+from frictionlab.config import load_dataclass, resolve_config, save_yaml
+from frictionlab.errors import UserInputError
+from frictionlab.estimates import write_estimate
+from frictionlab.evaluation import Evaluation, evaluate
+from frictionlab.logs import Log, write_log
+from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
+from frictionlab.run_settings import RunSettings
+from frictionlab.runtime.modes import MODES
 from frictionlab.simulator.api import simulate
-from frictionlab.simulator.scenarios import scenario_descriptions, scenario_names
 from frictionlab.simulator.settings import SimulatorSettings
 
 Progress = Callable[[str, str, float], None]
-"""``progress(stage, message, seconds)`` callback."""
+"""``progress(stage, message, seconds)``, called once per finished stage."""
 
-QUICK_SCENARIOS = ("steady_state", "daily_driving", "lateral_excitation")
+
+def load_run_settings(name_or_path: str | None, quick: bool) -> RunSettings:
+    """Run settings (a path or packaged name; default ``default`` or ``quick``)."""
+    return load_dataclass(resolve_config(name_or_path or ("quick" if quick else "default"),
+                                         "run"), RunSettings)
+
+
+def truth_vehicle(base: VehicleParameters, f) -> VehicleParameters:
+    """The base vehicle with the truth factors applied (tire, steering, K map)."""
+    smap = tuple(StiffnessPoint(p.mu, p.K * f.stiffness) for p in base.longitudinal.stiffness_map)
+    return replace(
+        base, name=f"{base.name} (simulated truth)",
+        tire=replace(base.tire, cp=base.tire.cp * f.cp, l=base.tire.l * f.l),
+        steering=replace(base.steering, J_eff=base.steering.J_eff * f.J_eff,
+                         b_eff=base.steering.b_eff * f.b_eff, k=base.steering.k * f.k,
+                         coulomb_friction=base.steering.coulomb_friction * f.coulomb_friction),
+        longitudinal=replace(base.longitudinal, stiffness_map=smap))
 
 
 @dataclass(frozen=True)
-class RunSummary:
-    """What a run produced: folder, per-scenario statistics and stage timings [s]."""
+class RunResult:
+    """What a run produced (everything is also in ``out_dir``)."""
 
     out_dir: Path
-    scenarios: tuple[dict, ...]
     timings: tuple[tuple[str, float], ...]
+    identified: VehicleParameters
+    truth: VehicleParameters
+    parameters: tuple[dict, ...]
+    design: dict
+    evaluations: dict  # (method, scenario) -> Evaluation
+    summary: dict  # method -> aggregated metrics
+    throughput: dict
 
 
-def _scenario_stats(name: str, log, truth, veh: VehicleParameters) -> dict:
-    mu = np.asarray(log["mu_ref"])
-    alpha_f = np.asarray(truth["alpha_f"])
-    sl = np.arctan(3.0 * mu * veh.Fz_front / veh.tire.cornering_stiffness)
-    kappa = np.maximum(np.abs(truth["kappa_rl"]), np.abs(truth["kappa_rr"]))
-    return {
-        "scenario": name,
-        "duration_s": float(log["t"][-1] - log["t"][0]),
-        "samples": int(len(log["t"])),
-        "surfaces_mu": sorted({round(float(m), 3) for m in mu[np.abs(np.gradient(mu)) < 1e-9]}),
-        "max_abs_ay_over_mu_g": float(np.max(np.abs(truth["ay"]) / (mu * GRAVITY))),
-        "max_abs_alpha_f_over_alpha_sl": float(np.max(np.abs(alpha_f) / sl)),
-        "max_driven_slip": float(np.max(kappa)),
-        "speed_range_m_s": [float(np.min(log["vx"])), float(np.max(log["vx"]))],
-    }
+def _as_log(columns) -> Log:
+    return Log.from_columns(dict(columns))
 
 
-def run_pipeline(veh: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
-                 quick: bool = False, progress: Progress | None = None) -> RunSummary:
-    """Run every available stage and write the run folder.
+def _stage(timings, report, name):
+    class _Timer:
+        def __enter__(self):
+            self.t0 = time.perf_counter()
+            return self
 
-    Parameters
-    ----------
-    veh : vehicle (the truth of the simulated maneuvers)
-    sim : simulator settings
-    out_dir : run folder (created; existing files are replaced atomically)
-    quick : only the scenarios of :data:`QUICK_SCENARIOS`
-    progress : optional callback, called once per finished stage
+        def __exit__(self, *exc):
+            if exc[0] is None:
+                dt = time.perf_counter() - self.t0
+                timings.append((name, dt))
+                report(name, self.message, dt)
+
+    t = _Timer()
+    t.message = ""
+    return t
+
+
+def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
+                 settings: RunSettings, progress: Progress | None = None) -> RunResult:
+    """Run every stage and write the run folder (see the module notes).
+
+    Raises
+    ------
+    UserInputError
+        Bad settings (unknown scenario, method, config name).
+    FrictionlabFailure
+        A stage failed (integrator, IPOPT, compiler).
     """
+    from frictionlab.commands.codegen import load_estimator_settings
+    from frictionlab.design.pipeline import run_design
+    from frictionlab.design.settings import DesignSettings
+    from frictionlab.identification.api import identify
+    from frictionlab.identification.report import write_outputs
+    from frictionlab.identification.settings import IdentificationSettings
+    from frictionlab.runtime.api import METHODS, create_estimator
+    from frictionlab.runtime.codegen import BuildInputs, ensure_build
+
+    for m in settings.methods:
+        if m not in METHODS:
+            raise UserInputError(f"run settings: unknown method {m!r}; known {sorted(METHODS)}")
     report = progress or (lambda stage, msg, sec: None)
-    out_dir = Path(out_dir)
-    (out_dir / "logs").mkdir(parents=True, exist_ok=True)
-    (out_dir / "plots").mkdir(parents=True, exist_ok=True)
-    (out_dir / "configs").mkdir(parents=True, exist_ok=True)
+    out = Path(out_dir)
+    for sub in ("configs", "logs/identification", "logs/evaluation", "identification",
+                "design", "estimates", "metrics", "plots"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
     timings: list[tuple[str, float]] = []
+    sim = replace(sim, sensors=replace(sim.sensors, seed=settings.seed))
+    truth = truth_vehicle(base, settings.truth)
+    est_settings = load_estimator_settings(settings.estimator_config)
+    id_settings = load_dataclass(resolve_config(settings.identification_config,
+                                                "identification"), IdentificationSettings)
+    design_settings = load_dataclass(resolve_config(settings.design_config, "design"),
+                                     DesignSettings)
+    for name, obj in (("base_vehicle", base), ("truth_vehicle", truth), ("simulator", sim),
+                      ("run", settings), ("estimator", est_settings)):
+        save_yaml(obj, out / "configs" / f"{name}.yaml", header=f"{name} used by this run")
 
-    t0 = time.perf_counter()
-    save_yaml(veh, out_dir / "configs" / "vehicle.yaml", header="vehicle used by this run")
-    save_yaml(sim, out_dir / "configs" / "simulator.yaml", header="simulator settings used")
-    names = QUICK_SCENARIOS if quick else scenario_names()
-    stats, results = [], {}
-    for name in names:
-        res = simulate(veh, name, sim)
-        write_log(res.log, out_dir / "logs" / f"{name}.csv")
-        stats.append(_scenario_stats(name, res.log, res.truth, veh))
-        results[name] = res
-    dt = time.perf_counter() - t0
-    timings.append(("simulate", dt))
-    report("simulate", f"{len(names)} scenarios -> {out_dir / 'logs'}", dt)
+    # 1. identification maneuvers on the truth
+    with _stage(timings, report, "simulate-id") as st:
+        id_logs = []
+        for name in settings.identification_scenarios:
+            res = simulate(truth, name, sim)
+            write_log(res.log, out / "logs" / "identification" / f"{name}.csv")
+            id_logs.append(_as_log(res.log))
+        st.message = (f"{len(id_logs)} identification maneuvers "
+                      f"({', '.join(settings.identification_scenarios)})")
 
-    t0 = time.perf_counter()
-    from frictionlab.plots import plot_log
+    # 2. identify from the base vehicle
+    with _stage(timings, report, "identify") as st:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            idres = identify(id_logs, base, id_settings)
+        write_outputs(idres, out / "identification" / "identified.yaml",
+                      report_dir=out / "identification")
+        identified = idres.vehicle
+        params = []
+        for p in idres.parameters:
+            true_val = _lookup(truth, p.name)
+            params.append({"name": p.name, "estimate": p.value, "std_error": p.std_error,
+                           "ci95": list(p.ci95) if p.ci95 else None, "truth": true_val,
+                           "base": _lookup(base, p.name), "identifiable": p.identifiable})
+        n_ok = sum(1 for p in params if p["identifiable"])
+        st.message = f"{n_ok} parameters identified -> identification/identified.yaml"
 
-    for name, res in results.items():
-        plot_log(res.log, veh, out_dir / "plots" / f"{name}.png", title=f"{name} - {veh.name}")
-    dt = time.perf_counter() - t0
-    timings.append(("plot", dt))
-    report("plot", f"{len(results)} overview plots -> {out_dir / 'plots'}", dt)
+    # 3. design gains for the identified vehicle
+    with _stage(timings, report, "design") as st:
+        dres = run_design(identified, design_settings)
+        gains = dres.gains
+        save_yaml(gains, out / "design" / "gains.yaml", header="gains designed by this run")
+        from frictionlab.design.plots import plot_fig7
 
-    summary = RunSummary(out_dir, tuple(stats), tuple(timings))
-    _write_summary(summary, veh)
-    return summary
+        fig7 = [str(Path(p).relative_to(out)) for p in
+                plot_fig7(identified, design_settings, gains, out / "design")]
+        design = {"rs_fraction": dres.rs_fraction,
+                  "rs_fraction_paper_gains": dres.rs_fraction_paper_gains,
+                  "rs_fraction_unit_gains": dres.rs_fraction_unit_gains,
+                  "gains": {k: getattr(gains, k) for k in ("p1", "k1", "k2", "k3", "k4")},
+                  "l1_form": gains.l1_form, "plots": fig7, "wall_time_s": dres.wall_time}
+        st.message = (f"RS fraction designed {dres.rs_fraction:.4f} vs paper "
+                      f"{dres.rs_fraction_paper_gains:.4f} -> design/gains.yaml")
 
+    # 4. code generation
+    with _stage(timings, report, "codegen") as st:
+        build = ensure_build(BuildInputs(identified, gains, est_settings), out / "build")
+        st.message = (f"{'reused' if build.reused else 'built'} {build.library.name} "
+                      f"(RK4 sub-steps {build.manifest['substeps']['n_sub']})")
 
-def _write_summary(summary: RunSummary, veh: VehicleParameters) -> None:
-    out = summary.out_dir
+    # 5. evaluation maneuvers on the truth
+    with _stage(timings, report, "simulate-eval") as st:
+        eval_logs, truths = {}, {}
+        for name in settings.evaluation_scenarios:
+            res = simulate(truth, name, sim)
+            write_log(res.log, out / "logs" / "evaluation" / f"{name}.csv")
+            eval_logs[name] = res.log
+            truths[name] = res.truth
+        st.message = f"{len(eval_logs)} evaluation maneuvers"
+
+    # 6. estimate with every method
+    estimates: dict = {}
+    throughput: dict = {}
+    with _stage(timings, report, "estimate") as st:
+        for method in settings.methods:
+            (out / "estimates" / method).mkdir(exist_ok=True)
+            est = create_estimator(identified, gains, est_settings,
+                                   backend="c" if method != "ekf" else "casadi",
+                                   build_dir=out / "build", method=method)
+            with est:
+                n_total, t_total = 0, 0.0
+                for name, log in eval_logs.items():
+                    est.reset()
+                    t0 = time.perf_counter()
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        r = est.run(log)
+                    t_total += time.perf_counter() - t0
+                    n_total += len(r.t)
+                    estimates[method, name] = r
+                    write_estimate(r, out / "estimates" / method / f"{name}.csv")
+            throughput[method] = {"samples": n_total, "seconds": t_total,
+                                  "samples_per_s": n_total / max(t_total, 1e-12),
+                                  "backend": "c" if method != "ekf" else "casadi"}
+        rate = throughput.get("integrated", {}).get("samples_per_s", 0.0)
+        st.message = (f"{len(settings.methods)} methods x {len(eval_logs)} maneuvers; "
+                      f"integrated C {rate:,.0f} samples/s")
+
+    # 7. evaluate
+    with _stage(timings, report, "evaluate") as st:
+        evaluations: dict = {}
+        for (method, name), r in estimates.items():
+            ev = evaluate(r.t, r.mu_hat, r.mode_names, eval_logs[name], identified.a,
+                          r.alpha_f_hat, MODES)
+            evaluations[method, name] = ev
+            (out / "metrics" / f"{method}__{name}.json").write_text(
+                json.dumps(ev.as_dict(), indent=2) + "\n")
+        summary = _summarise(evaluations, settings)
+        (out / "metrics" / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        st.message = "; ".join(f"{m}: err {s['mean_steady_state_error']:.3f}, delay "
+                               f"{s['mean_delay']:.2f} s" for m, s in summary.items())
+
+    # 8. report
+    with _stage(timings, report, "report") as st:
+        from frictionlab.report import write_report
+
+        result = RunResult(out, tuple(timings), identified, truth, tuple(params), design,
+                           evaluations, summary, throughput)
+        files = write_report(result, eval_logs, truths, estimates, settings,
+                             idres_plots=sorted((out / "identification").glob("*.png")))
+        st.message = f"{', '.join(str(Path(f).name) for f in files)}"
+    timings_final = tuple(timings)
     payload = {
-        "frictionlab_version": __version__,
-        "casadi_version": ca.__version__,
-        "python": platform.python_version(),
-        "vehicle": veh.name,
-        "scenarios": list(summary.scenarios),
-        "timings_s": dict(summary.timings),
+        "frictionlab_version": __version__, "casadi_version": ca.__version__,
+        "python": platform.python_version(), "base_vehicle": base.name,
+        "parameters": list(params), "design": design, "summary": summary,
+        "throughput": throughput, "timings_s": dict(timings_final),
+        "evaluations": {f"{m}/{s}": ev.as_dict() for (m, s), ev in evaluations.items()},
     }
-    tmp = out / ".summary.json.tmp"
-    tmp.write_text(json.dumps(payload, indent=2) + "\n")
-    tmp.replace(out / "summary.json")
-    desc = scenario_descriptions()
-    lines = [
-        f"# frictionlab run - {veh.name}", "",
-        f"frictionlab {__version__}, CasADi {ca.__version__}, Python {platform.python_version()}",
-        "", "## Simulated maneuvers", "",
-        "| scenario | what | duration [s] | samples | mu | max abs(ay)/(mu g) "
-        "| max abs(alpha_f)/alpha_sl | max driven slip |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for s in summary.scenarios:
-        lines.append(
-            f"| {s['scenario']} | {desc[s['scenario']]} | {s['duration_s']:.1f} | {s['samples']} "
-            f"| {', '.join(str(m) for m in s['surfaces_mu'])} "
-            f"| {s['max_abs_ay_over_mu_g']:.2f} | {s['max_abs_alpha_f_over_alpha_sl']:.2f} "
-            f"| {s['max_driven_slip']:.3f} |")
-    lines += ["", "## Plots", ""]
-    lines += [f"![{s['scenario']}](plots/{s['scenario']}.png)" for s in summary.scenarios]
-    lines += ["", "## Stage timings", "", "| stage | seconds |", "|---|---|"]
-    lines += [f"| {k} | {v:.2f} |" for k, v in summary.timings]
-    tmp = out / ".report.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(out / "report.md")
+    (out / "summary.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    return replace(result, timings=timings_final)
+
+
+def _lookup(veh: VehicleParameters, dotted: str):
+    """The value of an identified quantity in a vehicle record (None if it has none)."""
+    if dotted == "tire.cp_l2":
+        return veh.tire.cp * veh.tire.l**2
+    if dotted.startswith("longitudinal.K[mu="):
+        mu = float(dotted.split("=")[1].rstrip("]"))
+        smap = veh.longitudinal.stiffness_map
+        return float(np.interp(mu, [p.mu for p in smap], [p.K for p in smap]))
+    obj = veh
+    for part in dotted.split("."):
+        if "[" in part or not hasattr(obj, part):
+            return None
+        obj = getattr(obj, part)
+    return float(obj) if isinstance(obj, (int, float)) else None
+
+
+def _summarise(evaluations: dict[tuple[str, str], Evaluation], settings: RunSettings) -> dict:
+    """Per method: mean steady-state error over all patches and mean delay over all
+    surface changes of every evaluation maneuver (the Fig. 23a comparison)."""
+    out = {}
+    for method in settings.methods:
+        errs, delays, untracked = [], [], 0
+        for (m, _), ev in evaluations.items():
+            if m != method:
+                continue
+            errs += [p.steady_state_error for p in ev.patches]
+            for p in ev.patches:
+                if p.delay is None:
+                    continue
+                if np.isfinite(p.delay):
+                    delays.append(p.delay)
+                else:
+                    untracked += 1
+                    delays.append(p.t_end - p.t_start)
+        out[method] = {"mean_steady_state_error": float(np.mean(errs)) if errs else float("nan"),
+                       "max_steady_state_error": float(np.max(errs)) if errs else float("nan"),
+                       "mean_delay": float(np.mean(delays)) if delays else 0.0,
+                       "max_delay": float(np.max(delays)) if delays else 0.0,
+                       "untracked_changes": untracked, "patches": len(errs),
+                       "changes": len(delays)}
+    return out

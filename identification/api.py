@@ -128,6 +128,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
     if "longitudinal" in groups:
         cd_segs = segs("coast_down")
         f_r, cda = veh.longitudinal.rolling_resistance, veh.longitudinal.drag_area
+        res_cov = None
         ss_segs = segs("small_slip")
         if not cd_segs and not ss_segs and only == "longitudinal":
             raise UserInputError("cannot identify the longitudinal parameters: "
@@ -141,6 +142,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
             params += list(cd.estimates)
             f_r = cd.estimate("longitudinal.rolling_resistance").value
             cda = cd.estimate("longitudinal.drag_area").value
+            res_cov = cd.covariance
             veh = replace(veh, longitudinal=replace(veh.longitudinal, rolling_resistance=f_r,
                                                     drag_area=cda))
         if _need(ss_segs, missing("small_slip"), "longitudinal", None, skipped,
@@ -151,7 +153,8 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                 if not mine:
                     continue
                 say(f"longitudinal stiffness fit, log {i}, {len(mine)} segment(s)")
-                kf = fit_stiffness(lg, mine, veh, settings, f_r, cda, verbose)
+                kf = fit_stiffness(lg, mine, veh, settings, f_r, cda, verbose,
+                                   resistance_cov=res_cov)
                 fits.append(kf)
                 est = kf.estimates[0]
                 params.append(replace(est, name=f"longitudinal.K[mu={kf.plot_data['mu']:.3f}]"))

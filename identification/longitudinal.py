@@ -85,14 +85,25 @@ def fit_coast_down(logs: list[Log], segments: list[Segment], veh: VehicleParamet
     plot = {"vx": np.concatenate(vxs), "ax": np.concatenate(axs),
             "ax_model": np.asarray(ca.Function("p", [x], [r])(sol.x)).ravel() * -0.05
             + np.concatenate(axs)}
+    scl = np.diag([fr0, cda0])
     return FitResult("coast_down", ests, sol.success, sol.status, sol.iterations,
-                     sol.wall_time, {"ax": rr}, n0, len(segments), tuple(notes), plot)
+                     sol.wall_time, {"ax": rr}, n0, len(segments), tuple(notes), plot,
+                     covariance=scl @ cov @ scl)
 
 
 def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
                   settings: IdentificationSettings, rolling_resistance: float,
-                  drag_area: float, verbose: bool = False) -> FitResult:
-    """Longitudinal slip stiffness K [N] of one log (one surface) from small-slip segments."""
+                  drag_area: float, verbose: bool = False,
+                  resistance_cov: np.ndarray | None = None) -> FitResult:
+    """Longitudinal slip stiffness K [N] of one log (one surface) from small-slip segments.
+
+    ``rolling_resistance`` and ``drag_area`` enter the driven force as known values.
+    When they are estimates (coast-down) with covariance ``resistance_cov`` (2x2, of
+    ``(f_r, CdA)``), their uncertainty is propagated into K (two-step / Murphy-Topel
+    correction): ``dx/dtheta = -(J^T J)^-1 J^T J_theta`` and
+    ``cov_x += (dx/dtheta) cov_theta (dx/dtheta)^T`` (independent logs, so no cross
+    term).  Without it, K's interval would treat f_r and CdA as exact.
+    """
     z = settings.uncertainty.confidence_z
     m, R = veh.mass, veh.wheel_radius  # noqa: N806
     rho = veh.longitudinal.air_density
@@ -105,6 +116,7 @@ def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
     x = ca.SX.sym("x")
     K = K0 * ca.exp(x)  # noqa: N806
     res, ranges, n0 = [], [], 0
+    jth = []  # d residual / d (f_r, CdA), per sample
     dt, vx, ax, grade, om = _signals(lg, veh, settings)
     kap_all, f_all = [], []
     for seg in segments:
@@ -133,6 +145,8 @@ def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
             model = model + fx
             kap_all.append(ca.Function("k", [x], [kap]))
         res.append((ca.DM(F) - model) / 100.0)
+        jth.append(np.column_stack([np.full(len(v), m * GRAVITY), 0.5 * rho * v * np.abs(v)])
+                   / 100.0)
         f_all.append(F)
         ranges.append((n0, n0 + len(v)))
         n0 += len(v)
@@ -143,10 +157,19 @@ def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
     Jm = np.asarray(ca.Function("J", [x], [ca.jacobian(r, x)])(sol.x))  # noqa: N806
     cov, _ = covariance(Jm, sol.residuals, ranges,
                         max_lag=int(round(settings.uncertainty.max_lag / dt)))
+    plug_in_std = 0.0
+    if resistance_cov is not None:
+        dx_dth = -np.linalg.pinv(Jm.T @ Jm) @ (Jm.T @ np.vstack(jth))
+        extra = dx_dth @ np.asarray(resistance_cov, float) @ dx_dth.T
+        plug_in_std = float(np.sqrt(max(extra[0, 0], 0.0)))
+        cov = cov + extra
     Kv = K0 * float(np.exp(sol.x[0]))  # noqa: N806
     rr = rms(sol.residuals) * 100.0
     mu_txt = (f"mu_ref {float(np.mean(lg['mu_ref'])):.3f}" if "mu_ref" in lg
               else "mu tied to K by the base K(mu) map (no mu_ref)")
+    if resistance_cov is not None:
+        mu_txt += (f"; interval includes the coast-down uncertainty of f_r and CdA "
+                   f"({100 * plug_in_std:.2f} % of K, 1 sigma)")
     mu_val = float(np.mean(lg["mu_ref"])) if "mu_ref" in lg else float(
         mu_from_stiffness(Kv, mus, Ks))
     est = make_estimate("longitudinal.K", Kv, Kv * float(np.sqrt(cov[0, 0])), "N", z, n0,

@@ -2,6 +2,9 @@
 
 A problem is ``min 1/2 ||r(x)||^2`` (optionally with equality constraints ``g(x) = 0``,
 e.g. multiple-shooting continuity) over scaled decision variables ``x`` of order one.
+:class:`LeastSquaresProblem` builds the SX functions and the IPOPT solver once, with a
+Gauss-Newton Hessian ``J^T J`` (as CasADi's ``sysid.py`` example); :meth:`solve
+<LeastSquaresProblem.solve>` can then be called repeatedly (new weights as parameters).
 
 Covariance (Notes of :func:`covariance`): Gauss-Newton ``sigma^2 (J^T J)^-1`` with
 ``sigma^2`` from the residuals, made robust to correlated residuals (filtered signals)
@@ -29,9 +32,25 @@ MIN_CLUSTERS = 6
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
+HESSIANS = ("gauss-newton", "exact", "limited-memory")
+"""Hessian choices of :class:`LeastSquaresProblem`."""
+
+
 @dataclass(frozen=True)
 class LSSolution:
-    """Solution of :func:`solve_least_squares`."""
+    """Solution of :meth:`LeastSquaresProblem.solve`.
+
+    Attributes
+    ----------
+    x : optimal decision variables (scaled)
+    residuals : residual vector at ``x``
+    status, iterations, success : IPOPT return status, iteration count, converged
+    wall_time : time of the IPOPT call [s] (the solver was built before, see
+        :attr:`LeastSquaresProblem.build_time`)
+    n_eval : evaluations of the objective (``n_call_nlp_f``)
+    n_jac : evaluations of the objective gradient (each needs the residual Jacobian)
+    build_time : time spent building the functions and the solver [s]
+    """
 
     x: np.ndarray
     residuals: np.ndarray
@@ -40,50 +59,181 @@ class LSSolution:
     success: bool
     wall_time: float
     n_eval: int
+    n_jac: int = 0
+    build_time: float = 0.0
+
+
+def _to_sx(x, residual, g, p):
+    """SX copies of MX expressions (``expand``): SX evaluates scalar graphs fastest."""
+    if isinstance(x, ca.SX) and isinstance(residual, ca.SX) and (g is None or isinstance(
+            g, ca.SX | ca.DM)) and (p is None or isinstance(p, ca.SX)):
+        return x, residual, g, p
+    ins = [x] + ([p] if p is not None else [])
+    outs = [residual] + ([g] if g is not None else [])
+    f = ca.Function("lsq_expand", ins, outs).expand()
+    xs = ca.SX.sym("x", x.numel())
+    ps = ca.SX.sym("p", p.numel()) if p is not None else None
+    res = f(*([xs] + ([ps] if ps is not None else [])))
+    res = list(res) if isinstance(res, tuple | list) else [res]
+    return xs, res[0], (res[1] if g is not None else None), ps
+
+
+class LeastSquaresProblem:
+    """``min 1/2 ||r(x, p)||^2 / N`` s.t. ``lbg <= g(x, p) <= ubg``, built once, solved often.
+
+    The residual and constraints are SX expressions (MX input is expanded to SX).  The
+    IPOPT solver, the residual Function and its exact sparse Jacobian are built in the
+    constructor (:attr:`build_time`); :meth:`solve` only runs IPOPT, so the same
+    problem can be re-solved with new parameters ``p`` (e.g. residual weights) or
+    initial guesses without rebuilding.
+
+    Parameters
+    ----------
+    x : decision variables (scaled to order one)
+    residual : residual vector ``r(x, p)``
+    g : optional constraints ``g(x, p)`` (e.g. multiple-shooting continuity)
+    p : optional parameters (symbols) of ``r`` and ``g``
+    hessian : ``'gauss-newton'`` (default): the Hessian of the Lagrangian is
+        ``sigma J^T J / N`` with ``J = dr/dx`` (``casadi.jacobian``), passed to IPOPT as
+        ``hess_lag``; the curvature of the residuals and of the constraints is ignored
+        (generalised Gauss-Newton, exact at a zero-residual, feasible optimum).
+        ``'exact'``: CasADi's exact Hessian of the Lagrangian.  ``'limited-memory'``:
+        IPOPT's L-BFGS (``hessian_approximation``).
+    max_iter : IPOPT iteration limit
+    tol : IPOPT ``tol`` (scaled NLP error)
+    verbose : IPOPT output
+    name : solver name (in messages)
+    jit : compile the functions with the system C compiler (``jit``, ``shell``)
+    ipopt_options : extra IPOPT options (without the ``ipopt.`` prefix)
+    expand : convert MX input to one SX graph (fast evaluation, but building the
+        derivatives of a long simulation graph is slow); ``False`` keeps MX, where
+        ``map``/``mapaccum`` calls of small SX Functions keep the derivatives compact
+
+    Notes
+    -----
+    Gradient ``J^T r / N``; the objective is divided by ``N`` so that IPOPT's
+    tolerances do not depend on the number of samples (the optimum is the same).
+    """
+
+    def __init__(self, x, residual, g=None, p=None, hessian: str = "gauss-newton",
+                 max_iter: int = 200, tol: float = 1e-10, verbose: bool = False,
+                 name: str = "lsq", jit: bool = False, expand: bool = True,
+                 ipopt_options: dict | None = None):
+        if hessian not in HESSIANS:
+            raise ValueError(f"hessian must be one of {HESSIANS}, got {hessian!r}")
+        t0 = time.perf_counter()
+        if expand:
+            x, residual, g, p = _to_sx(x, residual, g, p)
+        sym = type(x)
+        self.name = name
+        self.n_x = x.numel()
+        self.n_r = residual.numel()
+        self.n_g = 0 if g is None else g.numel()
+        self.n_p = 0 if p is None else p.numel()
+        self.hessian = hessian
+        psym = p if p is not None else sym.sym("p", 0)
+        jopts = {"jit": True, "compiler": "shell",
+                 "jit_options": {"flags": ["-O1"], "verbose": False}} if jit else {}
+        scale = 1.0 / max(self.n_r, 1)
+        nlp = {"x": x, "p": psym, "f": 0.5 * scale * ca.sumsqr(residual)}
+        if g is not None:
+            nlp["g"] = g
+        J = ca.jacobian(residual, x)  # noqa: N806
+        self._r = ca.Function(f"{name}_r", [x, psym], [residual], jopts)
+        self._J = ca.Function(f"{name}_J", [x, psym], [J], jopts)
+        self._g = ca.Function(f"{name}_g", [x, psym], [g]) if g is not None else None
+        self._G = (ca.Function(f"{name}_G", [x, psym], [ca.jacobian(g, x)])
+                   if g is not None else None)
+        opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose),
+                "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
+                "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.sb": "yes",
+                "ipopt.mu_strategy": "adaptive", **jopts}
+        opts.update({f"ipopt.{k}": v for k, v in (ipopt_options or {}).items()})
+        if hessian == "gauss-newton":
+            sigma = sym.sym("sigma")
+            lam_g = sym.sym("lam_g", self.n_g)
+            H = ca.triu(ca.mtimes(J.T, J)) * scale  # noqa: N806
+            opts["hess_lag"] = ca.Function(
+                "nlp_hess_l", [x, psym, sigma, lam_g], [sigma * H],
+                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"], jopts)
+        elif hessian == "limited-memory":
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        self._solver = ca.nlpsol(name, "ipopt", nlp, opts)
+        self.build_time = time.perf_counter() - t0
+
+    def residuals(self, xs, p=None) -> np.ndarray:
+        """Residual vector at ``xs``."""
+        return np.asarray(self._r(np.asarray(xs, float), self._p(p))).ravel()
+
+    def residual_function(self) -> ca.Function:
+        """``r(x, p)`` as a CasADi Function (what the benchmark hands to scipy)."""
+        return self._r
+
+    def constraint_function(self) -> ca.Function | None:
+        """``g(x, p)`` as a CasADi Function (None without constraints)."""
+        return self._g
+
+    def jacobian(self, xs, p=None) -> np.ndarray:
+        """Dense exact Jacobian ``dr/dx`` at ``xs``."""
+        return np.asarray(ca.DM(self._J(np.asarray(xs, float), self._p(p))).full())
+
+    def constraint_jacobian(self, xs, p=None) -> np.ndarray:
+        """Dense exact Jacobian ``dg/dx`` at ``xs`` (no constraints: a 0-row matrix)."""
+        if self._G is None:
+            return np.zeros((0, self.n_x))
+        return np.asarray(ca.DM(self._G(np.asarray(xs, float), self._p(p))).full())
+
+    def _p(self, p):
+        return np.zeros(0) if p is None else np.asarray(p, float).ravel()
+
+    def solve(self, x0, lbx=None, ubx=None, lbg=None, ubg=None, p=None,
+              raise_on_failure: bool = True) -> LSSolution:
+        """Run IPOPT from ``x0``.
+
+        Raises
+        ------
+        FrictionlabFailure
+            If IPOPT does not converge and ``raise_on_failure`` (status and a hint).
+        """
+        n = self.n_x
+        lbx = -np.inf * np.ones(n) if lbx is None else np.broadcast_to(
+            np.asarray(lbx, float), (n,))
+        ubx = np.inf * np.ones(n) if ubx is None else np.broadcast_to(
+            np.asarray(ubx, float), (n,))
+        args = {"x0": np.asarray(x0, float), "lbx": lbx, "ubx": ubx, "p": self._p(p)}
+        if self.n_g:
+            args["lbg"] = 0.0 if lbg is None else lbg
+            args["ubg"] = 0.0 if ubg is None else ubg
+        t0 = time.perf_counter()
+        sol = self._solver(**args)
+        wall = time.perf_counter() - t0
+        st = self._solver.stats()
+        status = str(st.get("return_status", "unknown"))
+        iters = int(st.get("iter_count", -1))
+        n_eval = int(st.get("n_call_nlp_f", iters + 1))
+        n_jac = int(st.get("n_call_nlp_grad_f", 0))
+        xs = np.asarray(sol["x"]).ravel()
+        res = self.residuals(xs, p)
+        success = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(xs)))
+        log.debug("%s: %s after %d iterations, cost %.6g", self.name, status, iters,
+                  0.5 * res @ res)
+        if not success and raise_on_failure:
+            raise FrictionlabFailure(
+                f"{self.name}: IPOPT did not converge (status {status}, {iters} iterations); "
+                "hint: check that the log segments excite the parameters, raise max_iter in "
+                "the identification config, or start from a closer base vehicle")
+        return LSSolution(xs, res, status, iters, success, wall, n_eval, n_jac,
+                          self.build_time)
 
 
 def solve_least_squares(x: ca.SX | ca.MX, residual: ca.SX | ca.MX, x0, lbx=None, ubx=None,
                         g=None, lbg=None, ubg=None, max_iter: int = 200, verbose: bool = False,
-                        name: str = "lsq", raise_on_failure: bool = True) -> LSSolution:
-    """Solve ``min 1/2 ||residual(x)||^2`` (s.t. ``lbg <= g(x) <= ubg``) with IPOPT.
-
-    Raises
-    ------
-    FrictionlabFailure
-        If IPOPT does not converge and ``raise_on_failure`` (status and a hint).
-    """
-    n = x.numel()
-    lbx = -np.inf * np.ones(n) if lbx is None else np.asarray(lbx, float)
-    ubx = np.inf * np.ones(n) if ubx is None else np.asarray(ubx, float)
-    nlp = {"x": x, "f": 0.5 * ca.sumsqr(residual) / max(residual.numel(), 1)}
-    if g is not None:
-        nlp["g"] = g
-    opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose),
-            "ipopt.max_iter": int(max_iter), "ipopt.tol": 1e-9,
-            "ipopt.acceptable_tol": 1e-7, "ipopt.sb": "yes"}
-    solver = ca.nlpsol(name, "ipopt", nlp, opts)
-    args = {"x0": np.asarray(x0, float), "lbx": lbx, "ubx": ubx}
-    if g is not None:
-        args["lbg"] = lbg
-        args["ubg"] = ubg
-    t0 = time.perf_counter()
-    sol = solver(**args)
-    wall = time.perf_counter() - t0
-    st = solver.stats()
-    status = str(st.get("return_status", "unknown"))
-    iters = int(st.get("iter_count", -1))
-    n_eval = int(st.get("n_call_nlp_f", 0)) if "n_call_nlp_f" in st else iters + 1
-    xs = np.asarray(sol["x"]).ravel()
-    rf = ca.Function("r", [x], [residual])
-    res = np.asarray(rf(xs)).ravel()
-    success = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(xs)))
-    log.debug("%s: %s after %d iterations, cost %.6g", name, status, iters, 0.5 * res @ res)
-    if not success and raise_on_failure:
-        raise FrictionlabFailure(
-            f"{name}: IPOPT did not converge (status {status}, {iters} iterations); hint: "
-            "check that the log segments excite the parameters, raise max_iter in the "
-            "identification config, or start from a closer base vehicle")
-    return LSSolution(xs, res, status, iters, success, wall, n_eval)
+                        name: str = "lsq", raise_on_failure: bool = True,
+                        hessian: str = "gauss-newton") -> LSSolution:
+    """Build a :class:`LeastSquaresProblem` and solve it once (see there)."""
+    prob = LeastSquaresProblem(x, residual, g=g, hessian=hessian, max_iter=max_iter,
+                               verbose=verbose, name=name)
+    return prob.solve(x0, lbx, ubx, lbg, ubg, raise_on_failure=raise_on_failure)
 
 
 def jacobian(x: ca.SX | ca.MX, residual: ca.SX | ca.MX, xs: np.ndarray) -> np.ndarray:

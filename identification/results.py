@@ -65,6 +65,8 @@ class FitResult:
     n_samples, n_segments : data used
     notes : sentences for the report (identifiability, fixed values, ...)
     plot_data : arrays for the plots (not written to JSON)
+    covariance : covariance of the estimates' values, in the order of ``estimates``
+        (None when not computed); used to propagate plug-in uncertainty to later fits
     """
 
     name: str
@@ -78,6 +80,7 @@ class FitResult:
     n_segments: int
     notes: tuple[str, ...] = ()
     plot_data: dict = field(default_factory=dict, compare=False, repr=False)
+    covariance: Any = field(default=None, compare=False, repr=False)
 
     def estimate(self, name: str) -> ParameterEstimate:
         """The estimate called ``name`` (KeyError if absent)."""

@@ -25,7 +25,11 @@ import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.identification.common import make_estimate, rms
-from frictionlab.identification.lsq import covariance, solve_least_squares
+from frictionlab.identification.lsq import (
+    LeastSquaresProblem,
+    covariance,
+    solve_least_squares,
+)
 from frictionlab.identification.preprocess import (
     lowpass,
     sample_time,
@@ -164,7 +168,7 @@ def fit_equation_error(segs: list[SteeringSegment], veh: VehicleParameters,
     sol = solve_least_squares(x, res, np.r_[np.zeros(3), [1.0] * (nx - 3)], [-3.0] * 3 +
                               [0.0] * (nx - 3), [3.0] * 3 + [50.0] * (nx - 3),
                               max_iter=st.max_iter, verbose=verbose, name="steering_eq_error")
-    Jm = np.asarray(ca.Function("J", [x], [ca.jacobian(res, x)])(sol.x))  # noqa: N806
+    Jm = np.asarray(ca.Function("J", [x], [ca.jacobian(res, x)])(sol.x))  # noqa: N806  (3-4 columns)
     dt = segs[0].dt
     cov, _ = covariance(Jm, sol.residuals, ranges,
                         max_lag=int(round(settings.uncertainty.max_lag / dt)))
@@ -214,12 +218,30 @@ def simulate_steering(params: np.ndarray, x0: np.ndarray, tau_in: np.ndarray, dt
     return np.concatenate([[x0[0]], np.asarray(X)[0]])
 
 
-def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
-                     settings: IdentificationSettings, initial: FitResult | None = None,
-                     verbose: bool = False, raise_on_failure: bool = True) -> FitResult:
-    """Output-error fit of Eq. 5 by multiple shooting (IPOPT, exact derivatives)."""
+@dataclass(frozen=True)
+class OutputErrorProblem:
+    """The multiple-shooting NLP of :func:`fit_output_error`, built once.
+
+    ``w = (x_p, S_1, ..., S_n)``: the scaled parameters ``x_p`` (``ln J/J0, ln b/b0,
+    ln k/k0[, tau_f / 1 N m]``) and the shooting states ``S`` (delta, delta_dot at every
+    interval start) of each segment.
+    """
+
+    problem: LeastSquaresProblem
+    w0: np.ndarray
+    lbw: np.ndarray
+    ubw: np.ndarray
+    ranges: tuple
+    n_params: int
+    samples_per_interval: int
+
+
+def output_error_problem(segs: list[SteeringSegment], veh: VehicleParameters,
+                         settings: IdentificationSettings, initial: FitResult | None = None,
+                         verbose: bool = False, hessian: str = "gauss-newton",
+                         ) -> OutputErrorProblem:
+    """Build the multiple-shooting output-error problem (SX, Gauss-Newton IPOPT)."""
     st = settings.steering
-    z = settings.uncertainty.confidence_z
     p0 = _p0(veh)
     nx = 4 if st.coulomb else 3
     xp0 = np.zeros(4)
@@ -235,7 +257,7 @@ def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
     dt = segs[0].dt
     m = max(int(round(st.shooting_interval / dt)), 1)
     # one shooting interval: m steps, returns the m states after x0
-    acc = step.mapaccum("interval", m)
+    acc = step.mapaccum("interval", m).expand()
     dec = [xp]
     x0_guess = [xp0[:nx]]
     lbw = [[-3.0] * 3 + [0.0] * (nx - 3)]
@@ -270,19 +292,30 @@ def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
     if not res:
         raise UserInputError("transient segments too short for the output-error fit")
     w = ca.vertcat(*dec)
-    g = ca.vertcat(*gs)
-    r = ca.vertcat(*res)
-    sol = solve_least_squares(w, r, np.concatenate(x0_guess), np.concatenate(lbw),
-                              np.concatenate(ubw), g=g, lbg=0.0, ubg=0.0,
-                              max_iter=st.max_iter, verbose=verbose, name="steering_out_error",
-                              raise_on_failure=raise_on_failure)
+    prob = LeastSquaresProblem(w, ca.vertcat(*res), g=ca.vertcat(*gs), hessian=hessian,
+                               max_iter=st.max_iter, verbose=verbose,
+                               name="steering_out_error", expand=False)
+    return OutputErrorProblem(prob, np.concatenate(x0_guess), np.concatenate(lbw),
+                              np.concatenate(ubw), tuple(ranges), nx, m)
+
+
+def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
+                     settings: IdentificationSettings, initial: FitResult | None = None,
+                     verbose: bool = False, raise_on_failure: bool = True) -> FitResult:
+    """Output-error fit of Eq. 5 by multiple shooting (IPOPT, exact derivatives)."""
+    st = settings.steering
+    z = settings.uncertainty.confidence_z
+    p0 = _p0(veh)
+    oe = output_error_problem(segs, veh, settings, initial, verbose)
+    nx, m, ranges = oe.n_params, oe.samples_per_interval, list(oe.ranges)
+    dt = segs[0].dt
+    n0 = ranges[-1][1]
+    sol = oe.problem.solve(oe.w0, oe.lbw, oe.ubw, 0.0, 0.0,
+                           raise_on_failure=raise_on_failure)
     xs = sol.x[:nx]
     # Covariance from the single-shooting sensitivities at the optimum (same optimum).
-    Jcols = []  # noqa: N806
-    Jr = ca.Function("Jr", [w], [ca.jacobian(r, w)])  # noqa: N806
-    Gw = ca.Function("Gw", [w], [ca.jacobian(g, w)])  # noqa: N806
-    Jw = np.asarray(Jr(sol.x))  # noqa: N806
-    Gm = np.asarray(Gw(sol.x))  # noqa: N806
+    Jw = oe.problem.jacobian(sol.x)  # noqa: N806
+    Gm = oe.problem.constraint_jacobian(sol.x)  # noqa: N806
     # eliminate the shooting states through the continuity constraints: null-space of G
     # spanned by (d w / d [p, s0_per_segment]) -> reduced Jacobian.
     from scipy.linalg import null_space
@@ -292,7 +325,6 @@ def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
                                max_lag=int(round(settings.uncertainty.max_lag / dt)))
     cov_w = Z @ cov_red @ Z.T
     cov = cov_w[:nx, :nx]
-    del Jcols
     vals, stds = _values_and_cov(xs, cov, p0, st.coulomb)
     rr = rms(sol.residuals) * 1e-3
     n = n0

@@ -22,7 +22,7 @@ import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.identification.common import delta_method, make_estimate, rms
-from frictionlab.identification.lsq import covariance, jacobian, solve_least_squares
+from frictionlab.identification.lsq import LeastSquaresProblem, covariance
 from frictionlab.identification.preprocess import (
     lowpass,
     sample_time,
@@ -187,6 +187,13 @@ def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu):  # noqa: E741
     return (front_y - yfx / L) / ca.fmax(cosd, 0.1), rear_y + yfx / L, tau
 
 
+def tire_problem(x, res, weights, max_iter: int, verbose: bool = False,
+                 hessian: str = "gauss-newton") -> LeastSquaresProblem:
+    """The IPOPT problem of :func:`fit_tire` (residual weights ``weights`` as parameters)."""
+    return LeastSquaresProblem(x, res, p=weights, hessian=hessian, max_iter=max_iter,
+                               verbose=verbose, name="tire_fit")
+
+
 def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
              verbose: bool = False) -> FitResult:
     """Fit the Brush tire to the steady-state samples (IPOPT, exact derivatives).
@@ -229,18 +236,20 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     if est_mu:
         lbx[-1], ubx[-1] = np.log(0.05 / mu0), np.log(2.0 / mu0)
     x0 = np.zeros(len(names))
+    # The group weights are parameters: one solver for both stages.
+    wsym = ca.SX.sym("w", len(groups_meas))
+    res = ca.vertcat(*[(ca.DM(meas[order]) - mod[order]) / wsym[k]
+                       for k, (_g, meas, mod, _u) in enumerate(groups_meas)])
+    prob = tire_problem(x, res, wsym, settings.tire.max_iter, verbose)
     sol = None
+    n = len(d.Ff)
     for _stage in range(2):
-        res = ca.vertcat(*[(ca.DM(meas[order]) - mod[order]) / scale[g]
-                           for g, meas, mod, _ in groups_meas])
-        sol = solve_least_squares(x, res, x0, lbx, ubx, max_iter=settings.tire.max_iter,
-                                  verbose=verbose, name="tire_fit")
+        wv = np.array([scale[g] for g, *_r in groups_meas])
+        sol = prob.solve(x0, lbx, ubx, p=wv)
         x0 = sol.x
-        n = len(d.Ff)
         for k, (g, *_rest) in enumerate(groups_meas):
             scale[g] = max(rms(sol.residuals[k * n:(k + 1) * n]) * scale[g], 1e-4 * floor[g])
-    n = len(d.Ff)
-    J = jacobian(x, res, sol.x)  # noqa: N806
+    J = prob.jacobian(sol.x, wv)  # noqa: N806
     # correlation groups: each residual group x each segment (contiguous after sorting)
     ranges = []
     seg_sorted = seg[order]
@@ -251,8 +260,6 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     lag = int(round(settings.uncertainty.max_lag / 0.05))
     cov, info = covariance(J, sol.residuals, ranges, max_lag=lag,
                            clusters=np.tile(seg_sorted, len(groups_meas)))
-    resid_rms = {g: rms(sol.residuals[k * n:(k + 1) * n]) * scale[g]
-                 for k, (g, *_r) in enumerate(groups_meas)}
     # after re-weighting, scale[g] is the group rms; residual_rms in physical units:
     resid_rms = {g: scale[g] for g, *_r in groups_meas}
     xs = sol.x
@@ -309,7 +316,8 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
             "alpha_r": 0.5 * (d.alpha["rl"] + d.alpha["rr"]),
             "Ff_meas": d.Ff, "Fr_meas": d.Fr, "Ff_model": pf, "Fr_model": pr,
             "tau_meas": d.tau, "tau_model": pt, "Fz_f": d.Fz["fl"] + d.Fz["fr"],
-            "Fz_r": d.Fz["rl"] + d.Fz["rr"]}
+            "Fz_r": d.Fz["rl"] + d.Fz["rr"],
+            "lsq_weights": dict(zip([g for g, *_r in groups_meas], wv.tolist(), strict=True))}
     if not d.combined:
         notes.append("pure-slip Brush (no wheel speeds: the drive force of the driven "
                      "axle is not modelled; Fy of that axle may be up to ~6 % low near "

@@ -32,8 +32,11 @@ METHODS = {
                    "enable_long_large_slip"),
     "lateral": ("enable_lateral", "enable_aligning_peak"),
     "longitudinal": ("enable_long_small_slip", "enable_long_large_slip"),
+    "ekf": ("enable_lateral",),
 }
-"""Estimator variants: which of the Table 3 estimators may be selected."""
+"""Estimator variants: which of the Table 3 estimators may be selected.  ``ekf`` is a
+different step function (:mod:`frictionlab.runtime.ekf`; ``enable_lateral`` allows its
+measurement update): build it with :func:`create_estimator` or ``EKFEstimator``."""
 
 LATERAL_COLUMNS = ("t", "vx", "ax", "ay", "r", "delta", "tau_s", "tau_m")
 WHEEL_COLUMNS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
@@ -64,7 +67,7 @@ def method_flags(method: str, has_wheel_speeds: bool, has_delta_dot: bool) -> np
     on = set(METHODS[method])
     vals = {n: float(n in on) for n in FLAG_NAMES}
     vals.update(has_wheel_speeds=float(has_wheel_speeds), has_delta_dot=float(has_delta_dot),
-                reset=0.0)
+                reset=0.0, hold=0.0)
     return np.array([vals[n] for n in FLAG_NAMES])
 
 
@@ -96,6 +99,19 @@ def measurement_matrix(log: Mapping[str, np.ndarray]) -> tuple[np.ndarray, bool,
     return meas, has_w, has_dd
 
 
+def _fill_held(values: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """Non-finite values at held samples replaced by the last finite one (else 0)."""
+    bad = hold & ~np.isfinite(values)
+    if not bad.any():
+        return values
+    ok = ~bad
+    idx = np.where(ok, np.arange(len(values)), 0)
+    np.maximum.accumulate(idx, out=idx)
+    filled = values[idx]
+    filled[~np.isfinite(filled) & hold] = 0.0
+    return filled
+
+
 def sample_intervals(t: np.ndarray, nominal: float) -> np.ndarray:
     """``dt`` per sample [s]: the first is the nominal interval."""
     t = np.asarray(t, dtype=float)
@@ -120,6 +136,9 @@ class Estimator:
             raise UserInputError(f"unknown backend {backend!r}; expected 'c' or 'casadi'")
         if method not in METHODS:
             raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+        if method == "ekf":
+            raise UserInputError("the ekf method is a different step function: use "
+                                 "create_estimator(..., method='ekf') or EKFEstimator")
         self.backend, self.method, self.settings = backend, method, settings
         self._inputs = BuildInputs(vehicle, gains, settings)
         self.build: BuildInfo | None = None
@@ -175,12 +194,39 @@ class Estimator:
             outs.append(np.asarray(out).T)
         return np.vstack(outs) if outs else np.zeros((0, 4))
 
-    def run(self, log: Mapping[str, np.ndarray]) -> EstimateResult:
-        """Estimate over a whole log (canonical columns) from the current memory."""
+    def run(self, log: Mapping[str, np.ndarray], quality=None) -> EstimateResult:
+        """Estimate over a whole log (canonical columns) from the current memory.
+
+        Parameters
+        ----------
+        log : Mapping[str, ndarray]
+            Canonical columns (SI units).
+        quality : object with bool arrays ``hold``, ``reset`` (and ``bridged``), optional
+            Per-sample flags, e.g. :class:`frictionlab.ingest.Quality`.  ``hold`` sets
+            the ``hold`` flag (estimates frozen, mode ``open_loop``; the log may be NaN
+            there, such values are replaced by the last valid one); ``reset`` sets the
+            ``reset`` flag (filters restart, mu_hat kept) and replaces that sample's
+            interval by the nominal one (the gap before it is not integrated over).
+            None: every sample valid (the behaviour without flags).
+        """
+        n = len(log["t"])
+        hold = reset = None
+        if quality is not None:
+            hold = np.asarray(quality.hold, dtype=bool)
+            reset = np.asarray(quality.reset, dtype=bool)
+            if hold.shape != (n,) or reset.shape != (n,):
+                raise UserInputError(f"quality flags of shape {hold.shape}/{reset.shape} for "
+                                     f"a log of {n} samples")
+            log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
+                   for k, v in log.items()}
         meas, has_w, has_dd = measurement_matrix(log)
         t = np.asarray(log["t"], dtype=float)
         dt = sample_intervals(t, 1.0 / self.settings.rate)
         flags = np.tile(method_flags(self.method, has_w, has_dd), (len(t), 1))
+        if hold is not None:
+            flags[:, FLAG_NAMES.index("hold")] = hold
+            flags[:, FLAG_NAMES.index("reset")] = reset & ~hold
+            dt = np.where(reset, 1.0 / self.settings.rate, dt)
         out = self.run_arrays(meas, flags, dt)
         return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
                               out[:, 3].copy())
@@ -196,3 +242,28 @@ class Estimator:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def create_estimator(vehicle: VehicleParameters, gains: ObserverGains,
+                     settings: EstimatorSettings, backend: str = "c",
+                     build_dir: str | Path | None = None, method: str = "integrated",
+                     ekf_settings=None):
+    """An :class:`Estimator`, or for ``method="ekf"`` an
+    :class:`~frictionlab.runtime.ekf.EKFEstimator` (same ``run``/``step``/``close``).
+
+    Parameters
+    ----------
+    vehicle, gains, settings, backend, build_dir, method : as for :class:`Estimator`
+        (the EKF ignores ``gains`` and ``build_dir`` and has only the ``casadi``
+        backend: ``backend="c"`` falls back to it with a warning)
+    ekf_settings : EKFSettings, optional
+        EKF noise covariances (default: the packaged ``estimator/ekf.yaml``).
+    """
+    if method != "ekf":
+        return Estimator(vehicle, gains, settings, backend, build_dir, method)
+    from frictionlab.runtime.ekf import EKFEstimator
+
+    if backend == "c":
+        warnings.warn("the ekf method has no C build: using the casadi backend", stacklevel=2)
+        backend = "casadi"
+    return EKFEstimator(vehicle, settings, ekf_settings, backend=backend)

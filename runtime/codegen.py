@@ -54,8 +54,8 @@ def _version() -> str:
 
 
 def _plain(obj: Any) -> Any:
-    if hasattr(obj, "__dataclass_fields__"):
-        return {k: _plain(v) for k, v in asdict(obj).items()}
+    if hasattr(obj, "__dataclass_fields__"):  # not asdict: it deep-copies mapping proxies
+        return {k: _plain(getattr(obj, k)) for k in obj.__dataclass_fields__}
     if isinstance(obj, dict) or hasattr(obj, "items"):
         return {str(k): _plain(v) for k, v in dict(obj).items()}
     if isinstance(obj, (list, tuple)):

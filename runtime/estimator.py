@@ -54,8 +54,10 @@ MEAS_NAMES = ("vx", "ax", "ay", "r", "delta", "tau_s", "tau_m", "omega_fl", "ome
 """Order of the measurement vector (canonical log columns, SI units)."""
 
 FLAG_NAMES = ("enable_lateral", "enable_aligning_peak", "enable_long_small_slip",
-              "enable_long_large_slip", "has_wheel_speeds", "has_delta_dot", "reset")
-"""Order of the flag vector (each 0 or 1)."""
+              "enable_long_large_slip", "has_wheel_speeds", "has_delta_dot", "reset", "hold")
+"""Order of the flag vector (each 0 or 1).  ``reset`` restarts the filters from the
+present sample (after a time gap) keeping mu_hat; ``hold`` freezes every estimate for
+this sample and reports ``open_loop`` (a sample the caller knows to be invalid)."""
 
 OUT_NAMES = ("mu_hat", "alpha_f_hat", "mode", "mu_lower")
 """Order of the output vector."""
@@ -163,7 +165,7 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     tau_drv = m_["tau_s"] + m_["tau_m"]
     dt_c = clip(dt, 1e-5, 1.0)
     first = ca.logic_or(M["initialized"] < 0.5, f_["reset"])
-    valid = vx > cfg.min_speed
+    valid = ca.logic_and(vx > cfg.min_speed, ca.logic_not(f_["hold"]))
 
     # ---- slip ratios and loads --------------------------------------------------
     R, w = veh.wheel_radius, veh.track  # noqa: N806
@@ -221,8 +223,13 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     long_small = ca.fabs(kap) < cfg.kappa_small_max
     exc_peak = ca.logic_and(ca.logic_and(f_["enable_aligning_peak"], long_small),
                             abar_f >= cfg.peak_rho)
+    # The lower gate uses the slip normalised at a fixed friction (lateral_gate_mu), not
+    # at mu_hat: a gate at mu_hat closes itself when mu_hat is far off (a too-high
+    # mu_hat makes the slip look small on ice, and the observer never starts).
+    theta_gate = brush_theta(cfg.lateral_gate_mu, veh.Fz_front, veh.tire.cp, veh.tire.l)
+    excitation = ca.fabs(ca.tan(alpha_prev)) * theta_gate
     exc_lat = ca.logic_and(
-        ca.logic_and(f_["enable_lateral"], abar_f >= cfg.lateral_alpha_bar_min),
+        ca.logic_and(f_["enable_lateral"], excitation >= cfg.lateral_alpha_bar_min),
         ca.logic_and(ca.fmax(abar_f, abar_r) <= cfg.lateral_alpha_bar_max,
                      ca.fabs(ay) >= cfg.lateral_ay_min))
     candidate = ca.if_else(exc_large, LONG_LARGE_SLIP,

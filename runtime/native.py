@@ -81,7 +81,14 @@ class NativeEstimator:
             raise LibraryMismatchError(f"{lib_path}: library dimensions {list(dims)} differ "
                                        f"from the manifest {expected}")
         self.n_mem, self.n_meas, self.n_flags, self.n_out = (int(d) for d in dims)
+        # Per-sample calls copy into buffers whose pointers are converted once: the
+        # pointer conversions, not the copies, dominate a ctypes call's overhead.
         self._out1 = np.zeros(self.n_out)
+        self._meas1 = np.zeros(self.n_meas)
+        self._flags1 = np.zeros(self.n_flags)
+        self._p_out1, self._p_meas1, self._p_flags1 = (_ptr(self._out1), _ptr(self._meas1),
+                                                       _ptr(self._flags1))
+        self._mem_ptr: tuple[int, object] | None = None
 
     def _bind(self, name: str, restype, argtypes):
         try:
@@ -93,6 +100,9 @@ class NativeEstimator:
         return fn
 
     def _check(self, name: str, a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        kind = np.asarray(a).dtype.kind
+        if kind not in "biuf":  # no complex, text or objects: never cast those silently
+            raise UserInputError(f"{name}: dtype {np.asarray(a).dtype} is not real numeric")
         a = np.ascontiguousarray(a, dtype=np.float64)
         if a.shape != shape:
             raise UserInputError(f"{name}: shape {a.shape}, expected {shape}")
@@ -109,10 +119,20 @@ class NativeEstimator:
         if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64 and mem.flags.c_contiguous
                 and mem.shape == (self.n_mem,)):
             raise UserInputError(f"mem: need a C-contiguous float64 array of shape ({self.n_mem},)")
-        meas = self._check("meas", meas, (self.n_meas,))
-        flags = self._check("flags", flags, (self.n_flags,))
-        if self._step1(_ptr(mem), _ptr(meas), _ptr(flags), float(dt), _ptr(mem),
-                       _ptr(self._out1)) != 0:
+        if np.shape(meas) != (self.n_meas,) or np.shape(flags) != (self.n_flags,):
+            raise UserInputError(f"meas/flags: shapes {np.shape(meas)}, {np.shape(flags)}, "
+                                 f"expected ({self.n_meas},), ({self.n_flags},)")
+        for name, a in (("meas", meas), ("flags", flags)):
+            if np.asarray(a).dtype.kind not in "biuf":
+                raise UserInputError(f"{name}: dtype {np.asarray(a).dtype} is not real numeric")
+        self._meas1[:] = meas
+        self._flags1[:] = flags
+        cached = self._mem_ptr
+        if cached is None or cached[0] != mem.ctypes.data:
+            cached = self._mem_ptr = (mem.ctypes.data, _ptr(mem), mem)
+        p_mem = cached[1]
+        if self._step1(p_mem, self._p_meas1, self._p_flags1, float(dt), p_mem,
+                       self._p_out1) != 0:
             raise FrictionlabFailure("the estimator step returned an error")
         return self._out1
 

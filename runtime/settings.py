@@ -34,7 +34,10 @@ class EstimatorSettings:
         "doc": "speed used for slip ratios: undriven wheel speeds or vx",
         "choices": ("undriven_wheels", "vx")})
     # lateral observer (Eq. 36) -- medium lateral excitation
-    lateral_alpha_bar_min: float = _num("-", "min |alpha_f|/alpha_f,sl for the observer", ge=0.0)
+    lateral_alpha_bar_min: float = _num("-", "min |alpha_f|/alpha_f,sl(lateral_gate_mu) for the "
+                                        "observer", ge=0.0)
+    lateral_gate_mu: float = _num("-", "friction at which the lower excitation gate normalises "
+                                  "the slip angle", gt=0.0, le=2.0)
     lateral_alpha_bar_max: float = _num("-", "max |alpha|/alpha_sl (robust stability region)",
                                         gt=0.0, le=1.0)
     lateral_ay_min: float = _num("m/s^2", "min |ay| for the observer", ge=0.0)

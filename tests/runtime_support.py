@@ -9,7 +9,7 @@ from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.runtime.codegen import BuildInputs, ensure_build
 
-GAINS = "eq22_x10"
+GAINS = "designed_jaguar_s_type"
 
 
 @cache

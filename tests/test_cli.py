@@ -87,15 +87,20 @@ def test_run_quick_writes_the_run_folder(tmp_path):
     out = tmp_path / "run"
     assert main(["run", "--quick", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    names = [s["scenario"] for s in summary["scenarios"]]
-    assert "daily_driving" in names
-    for name in names:
-        assert (out / "logs" / f"{name}.csv").exists()
-        assert (out / "plots" / f"{name}.png").exists()
+    for artefact in ("report.md", "report.html", "identification/identified.yaml",
+                     "identification/identified.report.json", "design/gains.yaml",
+                     "build/manifest.json", "estimates/integrated/daily_driving.csv",
+                     "estimates/ekf/lateral_excitation.csv", "logs/evaluation/daily_driving.csv",
+                     "metrics/summary.json", "plots/fig23a.png", "configs/truth_vehicle.yaml"):
+        assert (out / artefact).exists(), artefact
+    assert set(summary["summary"]) == {"integrated", "lateral", "longitudinal", "ekf"}
     report = (out / "report.md").read_text()
-    assert "daily_driving" in report
-    assert (out / "configs" / "vehicle.yaml").exists()
-    # the numbers in the report come from the run: the daily-driving statistics
-    daily = next(s for s in summary["scenarios"] if s["scenario"] == "daily_driving")
-    assert 0.1 < daily["max_abs_ay_over_mu_g"] < 1.0
-    assert f"{daily['max_abs_ay_over_mu_g']:.2f}" in report
+    html = (out / "report.html").read_text()
+    assert "data:image/png;base64," in html and "<img" in html
+    # the numbers in the report are the run's own: the integrated estimator's mean error
+    mean_err = summary["summary"]["integrated"]["mean_steady_state_error"]
+    assert f"{mean_err:.3f}" in report
+    # identification recovered the simulated truth's tire (not the base values)
+    cp = next(p for p in summary["parameters"] if p["name"] == "tire.cp")
+    assert abs(cp["estimate"] - cp["truth"]) / cp["truth"] < 0.03
+    assert abs(cp["estimate"] - cp["base"]) / cp["base"] > 0.1

@@ -49,11 +49,11 @@ def test_solver_failure_is_reported_and_nothing_written(tmp_path):
     s = _settings()
     s = replace(s, tire=replace(s.tire, max_iter=1))
     with pytest.raises(FrictionlabFailure, match="status"):
-        identify([truth_log("steady_state_test")], load_vehicle(BASE), s, only="tire")
+        identify([truth_log("steady_state")], load_vehicle(BASE), s, only="tire")
     cfg = tmp_path / "cfg.yaml"
     text = resolve_config("default", "identification").read_text()
     cfg.write_text(text.replace("max_iter: 200\nsteering", "max_iter: 1\nsteering"))
-    write_log(truth_log("steady_state_test"), tmp_path / "ss.csv")
+    write_log(truth_log("steady_state"), tmp_path / "ss.csv")
     code = main(["identify", str(tmp_path / "ss.csv"), "--vehicle", BASE, "--only", "tire",
                  "--config", str(cfg), "--out", str(tmp_path / "o.yaml")])
     assert code == 1
@@ -77,21 +77,8 @@ def test_cli_steering_only(tmp_path, capsys):
 def test_real_log_tire_only(tmp_path):
     lg = read_log(REAL_LOG, require="any").slice_time(150.0, 330.0)
     write_log(lg, tmp_path / "real.csv")
-    cfg = tmp_path / "track.yaml"
-    text = resolve_config("default", "identification").read_text()
-    for a, b in (("steady_max_r_std: 0.01", "steady_max_r_std: 0.04"),
-                 ("steady_max_delta_std: 0.002", "steady_max_delta_std: 0.006"),
-                 ("steady_max_vx_std: 0.15", "steady_max_vx_std: 1.0"),
-                 ("steady_min_duration: 2.0", "steady_min_duration: 1.0")):
-        text = text.replace(a, b)
-    cfg.write_text(text)
-    base = tmp_path / "car.yaml"
-    veh = load_vehicle(BASE)
-    from frictionlab.config import save_yaml
-    save_yaml(replace(veh, name="MBDS track car", mass=982.0, yaw_inertia=1606.0, a=1.33,
-                      b=1.07, track=1.35, cg_height=0.4), base)
-    code = main(["identify", str(tmp_path / "real.csv"), "--vehicle", str(base), "--only",
-                 "tire", "--config", str(cfg), "--out", str(tmp_path / "real_id.yaml"),
+    code = main(["identify", str(tmp_path / "real.csv"), "--vehicle", "stanford_track_car",
+                 "--only", "tire", "--config", "track", "--out", str(tmp_path / "real_id.yaml"),
                  "--report", str(tmp_path / "rep")])
     assert code == 0
     data = json.loads((tmp_path / "real_id.report.json").read_text())

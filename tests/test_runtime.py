@@ -112,7 +112,7 @@ def test_any_finite_input_gives_an_in_range_estimate(lib):
     hi = np.array([MEAS_BOUNDS[m][1] for m in MEAS_NAMES])
     # inputs up to 10x beyond the physical ranges, random dt up to 1 s, random flags
     meas = rng.uniform(lo * 10, hi * 10, (n, len(MEAS_NAMES)))
-    flags = (rng.uniform(size=(n, 7)) > 0.3).astype(float)
+    flags = (rng.uniform(size=(n, 8)) > 0.3).astype(float)
     dt = rng.uniform(0.0, 1.0, n)
     with c:
         out = c.run_arrays(meas, flags, dt)
@@ -167,11 +167,11 @@ def test_wrong_shapes_are_refused_before_c(lib):
     with NativeEstimator(lib, inputs().key(codegen.find_compiler())) as nat:
         mem = nat.initial_memory()
         with pytest.raises(UserInputError, match="shape"):
-            nat.step(mem, np.zeros(5), np.zeros(7), 0.01)
+            nat.step(mem, np.zeros(5), np.zeros(8), 0.01)
         with pytest.raises(UserInputError, match="mem"):
-            nat.step(mem.astype(np.float32), np.zeros(13), np.zeros(7), 0.01)
+            nat.step(mem.astype(np.float32), np.zeros(13), np.zeros(8), 0.01)
         with pytest.raises(UserInputError, match="shape"):
-            nat.run(mem, np.zeros((4, 13)), np.zeros((3, 7)), np.zeros(4))
+            nat.run(mem, np.zeros((4, 13)), np.zeros((3, 8)), np.zeros(4))
 
 
 def test_unknown_backend_and_method():
@@ -183,4 +183,4 @@ def test_unknown_backend_and_method():
 
 
 def test_gains_in_use_are_the_shipped_fast_set():
-    assert inputs().gains.k4 == pytest.approx(10 * 1.9e-4) and GAINS == "eq22_x10"
+    assert GAINS == "designed_jaguar_s_type" and inputs().gains.metrics["rs_fraction"] > 0

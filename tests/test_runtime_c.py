@@ -54,7 +54,7 @@ def test_estimate_cli_writes_the_pinned_file(lib, tmp_path):
     log = tmp_path / "d.csv"
     assert main(["simulate", "--scenario", "lateral_excitation", "--out", str(log)]) == 0
     est = tmp_path / "e.csv"
-    assert main(["estimate", str(log), "--gains", "eq22_x10", "--lib", str(lib),
+    assert main(["estimate", str(log), "--gains", "designed_jaguar_s_type", "--lib", str(lib),
                  "--out", str(est)]) == 0
     header = est.read_text().splitlines()[0]
     assert tuple(header.split(",")) == ESTIMATE_COLUMNS
@@ -62,7 +62,7 @@ def test_estimate_cli_writes_the_pinned_file(lib, tmp_path):
     assert len(res.t) == 6001 and np.all(np.isfinite(res.mu_hat))
     # the casadi backend writes the same estimate
     est2 = tmp_path / "e2.csv"
-    assert main(["estimate", str(log), "--gains", "eq22_x10", "--backend", "casadi",
+    assert main(["estimate", str(log), "--gains", "designed_jaguar_s_type", "--backend", "casadi",
                  "--out", str(est2)]) == 0
     np.testing.assert_allclose(read_estimate(est2).mu_hat, res.mu_hat, rtol=1e-9)
 

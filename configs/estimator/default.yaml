@@ -9,7 +9,8 @@ filter_bandwidth: 8.0         # Hz
 filter_damping: 0.7
 load_transfer: true
 speed_reference: undriven_wheels
-lateral_alpha_bar_min: 0.1
+lateral_alpha_bar_min: 0.05
+lateral_gate_mu: 1.0           # the gate is |alpha_f| / alpha_f,sl(mu = 1), independent of mu_hat
 lateral_alpha_bar_max: 0.8
 lateral_ay_min: 0.4
 slip_correction_outside_lateral: false  # true: l1 e1 keeps alpha_f on the measured force (worse here, see docs)

@@ -10,8 +10,8 @@ import warnings
 from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.estimates import write_estimate
-from frictionlab.logs import read_log
-from frictionlab.runtime.api import METHODS, Estimator
+from frictionlab.ingest import load_measurements
+from frictionlab.runtime.api import METHODS, create_estimator
 from frictionlab.runtime.modes import MODES
 
 
@@ -21,7 +21,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description="Run the integrated estimator (Table 3, Fig. 13) over a "
                                    "canonical log and write t, mu_hat, alpha_f_hat, mode, "
                                    "mu_lower.")
-    p.add_argument("log", help="log file (.csv or .parquet)")
+    p.add_argument("log", help="log file (.csv, .parquet or .mf4)")
+    p.add_argument("--channel-map", default=None, metavar="MAP.yaml",
+                   help="channel map: vendor channel names and units -> canonical columns")
     p.add_argument("--vehicle", default=None, help="vehicle YAML (default jaguar_s_type)")
     p.add_argument("--gains", default=None, help="gains YAML (default paper_eq22)")
     p.add_argument("--estimator-config", default=None, help="estimator YAML (default: packaged)")
@@ -37,16 +39,21 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab estimate``."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        log = read_log(args.log, require=("lateral",))
+        ingested = load_measurements(args.log, args.channel_map, require=("lateral",))
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     settings = load_estimator_settings(args.estimator_config)
-    with Estimator(load_vehicle(args.vehicle), load_gains(args.gains), settings,
-                   backend=args.backend, build_dir=args.lib, method=args.method) as est:
+    with warnings.catch_warnings(record=True) as caught:  # ekf: no C build, casadi used
+        warnings.simplefilter("always")
+        est = create_estimator(load_vehicle(args.vehicle), load_gains(args.gains), settings,
+                               backend=args.backend, build_dir=args.lib, method=args.method)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    with est:
         t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            result = est.run(log)
+            result = est.run(ingested.log, ingested.quality)
         for w in caught:
             print(f"warning: {w.message}", file=sys.stderr)
         dt = time.perf_counter() - t0
@@ -57,5 +64,5 @@ def run(args: argparse.Namespace) -> int:
     names = result.mode_names
     occ = ", ".join(f"{m} {100 * names.count(m) / max(len(names), 1):.0f} %" for m in MODES)
     print(f"wrote {args.out}: {len(result.t)} samples in {dt * 1e3:.0f} ms "
-          f"({args.backend} backend, {args.method}); modes: {occ}", file=sys.stderr)
+          f"({est.backend} backend, {args.method}); modes: {occ}", file=sys.stderr)
     return 0

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
 from frictionlab.errors import UserInputError
+from frictionlab.ingest import gap_free_log
 from frictionlab.logs import read_log
 
 
@@ -25,6 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="identify only one group of parameters")
     p.add_argument("--report", default=None, metavar="DIR",
                    help="also write a Markdown report with PNG plots into DIR")
+    p.add_argument("--channel-map", default=None, metavar="MAP.yaml",
+                   help="channel map: vendor channel names and units -> canonical columns")
     p.add_argument("--config", default=None,
                    help="identification settings YAML (default: packaged 'default')")
     p.set_defaults(handler=run)
@@ -47,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     logs = []
     for name in args.logs:
         print(f"reading {name}", file=sys.stderr)
-        logs.append(read_log(name, require="any"))
+        logs.append(read_log(name, require="any") if args.channel_map is None
+                    else gap_free_log(name, args.channel_map))
 
     def say(msg: str) -> None:
         print(msg, file=sys.stderr)

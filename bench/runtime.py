@@ -1,0 +1,165 @@
+"""Throughput of the integrated estimator (prints JSON).
+
+A 1-hour 100 Hz log (360 000 samples, the daily_driving scenario repeated) through:
+the C batch path (one ctypes call), per-sample ctypes calls, the ``casadi`` backend
+(``mapaccum`` in chunks, and one ``casadi.Function`` call per sample), and a plain C
+program looping over the same generated step (the practical limit), all in one run so
+that ratios are meaningful on a noisy machine.  Also: codegen + compile time of a fresh
+build and the reuse time of a second one.
+
+Usage: ``python bench/runtime.py [--samples N] [--gains NAME]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from frictionlab.commands.codegen import load_estimator_settings
+from frictionlab.config import load_gains, load_vehicle
+from frictionlab.runtime.api import Estimator, measurement_matrix, method_flags
+from frictionlab.runtime.codegen import BuildInputs, ensure_build, find_compiler
+from frictionlab.simulator.api import load_simulator_settings, simulate
+
+C_TIMER = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "frictionlab_estimator.h"
+int main(int argc, char** argv) {
+  long long dims[4], n = atoll(argv[2]);
+  FILE* f = fopen(argv[1], "rb");
+  frictionlab_estimator_dims(dims);
+  double* meas = malloc(sizeof(double) * n * dims[1]);
+  double* flags = malloc(sizeof(double) * n * dims[2]);
+  double* dt = malloc(sizeof(double) * n);
+  double* out = malloc(sizeof(double) * n * dims[3]);
+  double mem[512];
+  if (fread(meas, sizeof(double), n * dims[1], f) != (size_t)(n * dims[1])) return 3;
+  if (fread(flags, sizeof(double), n * dims[2], f) != (size_t)(n * dims[2])) return 3;
+  if (fread(dt, sizeof(double), n, f) != (size_t)n) return 3;
+  frictionlab_estimator_init(mem);
+  struct timespec a, b;
+  clock_gettime(CLOCK_MONOTONIC, &a);
+  if (frictionlab_estimator_run(n, meas, flags, dt, mem, out)) return 1;
+  clock_gettime(CLOCK_MONOTONIC, &b);
+  printf("%.9f %.6f\n", (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec),
+         out[(n - 1) * dims[3]]);
+  return 0;
+}
+"""
+
+
+def _best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=360_000)
+    ap.add_argument("--gains", default="eq22_x10")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    veh = load_vehicle("jaguar_s_type")
+    gains = load_gains(args.gains)
+    settings = load_estimator_settings(None)
+    inputs = BuildInputs(veh, gains, settings)
+    log = simulate(veh, "daily_driving", load_simulator_settings()).log
+    meas1, has_w, has_dd = measurement_matrix(log)
+    reps = -(-args.samples // len(meas1))
+    meas = np.ascontiguousarray(np.tile(meas1, (reps, 1))[: args.samples])
+    n = len(meas)
+    flags = np.ascontiguousarray(np.tile(method_flags("integrated", has_w, has_dd), (n, 1)))
+    dt = np.full(n, 0.01)
+    result: dict = {"samples": n, "gains": args.gains, "python": platform.python_version(),
+                    "machine": platform.machine()}
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        info = ensure_build(inputs, tmp / "build")
+        result["codegen_and_compile_s"] = time.perf_counter() - t0
+        result["codegen_s"] = info.manifest["timings_s"]["generate"]
+        result["compile_s"] = info.manifest["timings_s"]["compile"]
+        t0 = time.perf_counter()
+        assert ensure_build(inputs, tmp / "build").reused
+        result["reuse_check_s"] = time.perf_counter() - t0
+        result["rk4_substeps"] = info.manifest["substeps"]["n_sub"]
+
+        with Estimator(veh, gains, settings, "c", build_dir=tmp / "build") as est:
+            def batch():
+                est.reset()
+                est.run_arrays(meas, flags, dt)
+
+            t_batch = _best(batch, args.repeat)
+            m = min(n, 100_000)
+            est.reset()
+            nat, mem = est._native, est._mem  # the thin ctypes layer itself
+
+            def per_step():
+                for i in range(m):
+                    nat.step(mem, meas[i], flags[i], 0.01)
+
+            t_step = _best(per_step, 1) / m * n
+
+        ref = Estimator(veh, gains, settings, "casadi")
+        m_cas = min(n, 60_000)
+        t_cas = _best(lambda: (ref.reset(), ref.run_arrays(meas[:m_cas], flags[:m_cas],
+                                                           dt[:m_cas])), 1) / m_cas * n
+        fn = ref._step.function
+        m_call = 2000
+        mem0 = ref._step.initial_memory
+
+        def per_call():
+            mm = mem0
+            for i in range(m_call):
+                mm, _ = fn(mm, meas[i], flags[i], 0.01)
+
+        t_call = _best(per_call, 1) / m_call * n
+
+        data = tmp / "data.bin"
+        with open(data, "wb") as fh:
+            meas.tofile(fh)
+            flags.tofile(fh)
+            dt.tofile(fh)
+        src = tmp / "timer.c"
+        src.write_text(C_TIMER)
+        exe = tmp / "timer"
+        b = info.folder
+        subprocess.run([find_compiler(), "-O3", "-std=c99", "-I", str(b), str(src),
+                        str(b / "frictionlab_estimator_step.c"),
+                        str(b / "frictionlab_estimator_batch.c"), "-lm", "-o", str(exe)],
+                       check=True)
+        t_c = min(float(subprocess.run([str(exe), str(data), str(n)], capture_output=True,
+                                       text=True, check=True).stdout.split()[0])
+                  for _ in range(args.repeat))
+
+    for key, t in (("c_batch", t_batch), ("ctypes_per_step", t_step),
+                   ("casadi_mapaccum", t_cas), ("casadi_function_per_step", t_call),
+                   ("plain_c_loop", t_c)):
+        result[key] = {"seconds": t, "samples_per_s": n / t, "us_per_step": 1e6 * t / n}
+    result["ratio_batch_over_plain_c"] = t_batch / t_c
+    result["targets"] = {
+        "batch_ge_1M_samples_per_s": n / t_batch >= 1e6,
+        "batch_within_1.5x_of_plain_c": t_batch / t_c <= 1.5,
+        "per_step_le_3_us": 1e6 * t_step / n <= 3.0,
+        "codegen_and_compile_le_10_s": result["codegen_and_compile_s"] <= 10.0,
+    }
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,71 @@
+"""``frictionlab evaluate``: metrics of an estimate against a log's ``mu_ref``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from frictionlab.config import load_vehicle
+from frictionlab.errors import UserInputError
+from frictionlab.estimates import read_estimate
+from frictionlab.evaluation import evaluate
+from frictionlab.ingest import load_measurements
+from frictionlab.logs import read_log
+from frictionlab.runtime.modes import MODES
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser("evaluate", help="steady-state error, delay and modes of an estimate",
+                       description="Per surface patch of the log's mu_ref: steady-state error "
+                                   "(mean |mu_hat - mu| over the last half), tracking delay "
+                                   "after each change (|mu_hat - mu| < 0.1 for 1 s), mode "
+                                   "occupancy, valid fraction, slip-angle RMSE (vy_ref).")
+    p.add_argument("estimate", help="estimate CSV (t, mu_hat, alpha_f_hat, mode, mu_lower)")
+    p.add_argument("--log", required=True, help="the log the estimate was made from")
+    p.add_argument("--channel-map", default=None, metavar="MAP.yaml",
+                   help="channel map: vendor channel names and units -> canonical columns")
+    p.add_argument("--vehicle", default=None, help="vehicle YAML (for the slip angle; "
+                                                   "default jaguar_s_type)")
+    p.add_argument("--json", default=None, help="write the metrics as JSON")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``frictionlab evaluate``."""
+    est = read_estimate(args.estimate)
+    log = (read_log(args.log, require=("any",)) if args.channel_map is None
+           else load_measurements(args.log, args.channel_map, require=("any",)).log)
+    if "mu_ref" not in log:
+        raise UserInputError(f"{args.log}: no mu_ref column, nothing to evaluate against")
+    veh = load_vehicle(args.vehicle)
+    try:
+        ev = evaluate(est.t, est.mu_hat, est.mode_names, log, veh.a, est.alpha_f_hat, MODES)
+    except ValueError as exc:
+        raise UserInputError(f"{args.estimate} vs {args.log}: {exc}") from None
+    print(f"{'patch':>5s} {'t [s]':>13s} {'mu':>6s} {'steady err':>10s} {'delay [s]':>9s}")
+    for i, p in enumerate(ev.patches):
+        d = "-" if p.delay is None else ("never" if p.delay == float("inf") else f"{p.delay:.2f}")
+        print(f"{i:5d} {p.t_start:6.1f}-{p.t_end:6.1f} {p.mu:6.3f} {p.steady_state_error:10.3f}"
+              f" {d:>9s}")
+    delay = "-" if ev.mean_delay is None else f"{ev.mean_delay:.2f} s"
+    print(f"mean steady-state error {ev.mean_steady_state_error:.3f}, mean delay {delay}"
+          f" ({ev.untracked} change(s) never tracked), valid {100 * ev.valid_fraction:.0f} %")
+    print("modes: " + ", ".join(f"{m} {100 * v:.0f} %" for m, v in ev.mode_occupancy.items()))
+    if ev.alpha_f_rmse is not None:
+        import math
+
+        print(f"slip-angle RMSE {math.degrees(ev.alpha_f_rmse):.3f} deg")
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        with os.fdopen(fd, "w") as fh:
+            json.dump(ev.as_dict(), fh, indent=2)
+        os.replace(tmp, path)
+        print(f"wrote {path}", file=sys.stderr)
+    return 0

@@ -1,0 +1,39 @@
+"""Settings of ``frictionlab run`` (``configs/run/*.yaml``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+def _num(unit: str, doc: str, **bounds: float) -> Any:
+    return field(metadata={"unit": unit, "doc": doc, **bounds})
+
+
+@dataclass(frozen=True)
+class TruthPerturbation:
+    """The "true" vehicle of a run: the base vehicle with these factors applied."""
+
+    cp: float = _num("-", "factor on tire.cp", gt=0.0)
+    l: float = _num("-", "factor on tire.l", gt=0.0)  # noqa: E741
+    J_eff: float = _num("-", "factor on steering.J_eff", gt=0.0)
+    b_eff: float = _num("-", "factor on steering.b_eff", gt=0.0)
+    k: float = _num("-", "factor on steering.k", gt=0.0)
+    coulomb_friction: float = _num("-", "factor on steering.coulomb_friction", gt=0.0)
+    stiffness: float = _num("-", "factor on every K of the stiffness map", gt=0.0)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """One pipeline run: truth, maneuvers, configs of the stages, methods compared."""
+
+    truth: TruthPerturbation = field(metadata={"doc": "true vehicle = base x factors"})
+    identification_scenarios: tuple[str, ...] = field(metadata={
+        "doc": "maneuvers simulated for identification", "min_items": 1})
+    evaluation_scenarios: tuple[str, ...] = field(metadata={
+        "doc": "maneuvers the estimators are evaluated on", "min_items": 1})
+    methods: tuple[str, ...] = field(metadata={"doc": "estimators compared", "min_items": 1})
+    design_config: str = field(metadata={"doc": "design settings (path or packaged name)"})
+    identification_config: str = field(metadata={"doc": "identification settings"})
+    estimator_config: str = field(metadata={"doc": "estimator settings"})
+    seed: int = field(metadata={"doc": "sensor-noise seed of the simulated logs"})

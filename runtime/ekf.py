@@ -1,0 +1,481 @@
+"""An extended Kalman filter on the augmented slip-angle/friction model (issue 6 baseline).
+
+``ekf_step(mem, meas, flags, dt) -> (mem_next, out)`` is ONE CasADi Function with the
+input and output layout of the integrated step (:data:`MEAS_NAMES`, :data:`FLAG_NAMES`,
+:data:`OUT_NAMES` of :mod:`frictionlab.runtime.estimator`), so that it is a drop-in
+peer of the paper's observer.  It is *not* in the paper: the paper compares its
+integrated estimator only with single-excitation estimators.
+
+Model
+-----
+State ``z = (alpha_f, mu)``; ``alpha_f`` follows Eq. 36 (the combined-slip lateral
+model of :func:`frictionlab.runtime.lateral_model.lateral_model`, per-wheel loads and
+measured slip ratios), ``mu`` is a random walk::
+
+    alpha_f' = f(alpha_f, mu, u) + w_alpha,   mu' = w_mu,
+    E[w w^T] = diag(q_alpha, q_mu) delta(t)                  (white, per second)
+    y_k = (m ay, tau_a,tot)_k = h(alpha_f, mu, u)_k + v_k,   E[v v^T] = R_k
+
+``u = (vx, r, delta, delta_dot)`` and the two measurements pass the same
+state-variable filters as in the integrated step (:mod:`frictionlab.runtime.preprocess`,
+so model and measurements share one delay); ``tau_a,tot`` is the Eq. 5 aligning-moment
+sensor.
+
+Discretisation and Jacobians
+----------------------------
+The prediction integrates ``f`` over ``dt`` with ``n_sub`` RK4 sub-steps (together with
+the filters; ``mu`` is constant over the interval).  The transition matrix
+``Phi = d z_k / d z_{k-1}`` is ``casadi.jacobian`` of that discretised map, ``H``
+the Jacobian of ``h`` at the prediction: both come from the same CasADi expressions
+as the prediction itself.  ``P_k|k-1 = Phi P Phi^T + diag(q_alpha, q_mu) dt``.
+
+Update
+------
+Joseph form ``P = (I - K H) P (I - K H)^T + K R K^T`` with ``K = P H^T S^-1``; then
+``mu`` is clamped to ``[mu_min, mu_max]``, ``P`` symmetrised, its diagonal floored at
+``p_min`` and capped at ``(p_alpha_max, p_mu_max)``, and the correlation limited to
+``|rho| <= 0.999`` so that ``P`` stays symmetric positive definite.  With
+``excitation_ay > 0`` the aligning-moment variance is inflated at low lateral
+acceleration, ``R_22 (1 + (excitation_ay / |ay|)^2)`` (see ``docs/ekf.md``).
+
+Flags and guards
+----------------
+``enable_lateral`` allows the measurement update (the other ``enable_*`` flags are
+ignored); ``has_wheel_speeds`` / ``has_delta_dot`` select the slip ratios and the
+steer-rate source as in the integrated step.  Below ``min_speed`` or under ``hold``
+the estimates are held (``P_mu`` still grows by ``q_mu dt``: the road may change while
+no information arrives) and ``mode = open_loop``; otherwise ``mode = lateral`` when
+the update ran.  ``reset`` (or an interval longer than the RK4 stability limit
+``dt_max``, a gap in the log) restarts the filters from the present sample with ``alpha_f = 0``,
+``P_alpha = p0_alpha`` and keeps ``mu`` and ``P_mu``.  ``mu_lower`` is always 0: the
+EKF uses no aligning-moment bound (it would no longer be a plain EKF).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from frictionlab.errors import UserInputError
+from frictionlab.models.brush import slip_angle_at_saturation
+from frictionlab.models.casadi_ops import clip
+from frictionlab.models.parameters import VehicleParameters
+from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
+from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
+from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
+from frictionlab.runtime.preprocess import (
+    FILTER_NAMES,
+    FilterBank,
+    aligning_moment_sensor,
+    clipped_inputs,
+    wheel_inputs,
+)
+from frictionlab.runtime.settings import EstimatorSettings
+
+RK4_GAP_LIMIT = 2.5
+"""``|lambda| dt_sub`` beyond which an interval counts as a gap (restart) instead of being
+integrated: RK4's stability boundary is 2.78 on the real axis and about 2.6 in the
+direction of the filter's complex poles (damping 0.7)."""
+
+__all__ = ["EKFEstimator", "EKFSettings", "EKFStep", "build_ekf_step", "ekf_substeps",
+           "load_ekf_settings", "memory_names"]
+
+
+def _num(unit: str, doc: str, **bounds: float) -> Any:
+    return field(metadata={"unit": unit, "doc": doc, **bounds})
+
+
+@dataclass(frozen=True)
+class EKFSettings:
+    """Noise covariances and covariance guards of the EKF (``configs/estimator/ekf.yaml``).
+
+    The reasoning behind the defaults is in ``docs/ekf.md``.
+    """
+
+    q_alpha: float = _num("rad^2/s", "process-noise density of alpha_f (model error of "
+                          "Eq. 36)", gt=0.0)
+    q_mu: float = _num("1/s", "process-noise density of the mu random walk", gt=0.0)
+    r_lateral_force: float = _num("N", "1-sigma error of m ay vs Fyf + Fyr (sensor + model)",
+                                  gt=0.0)
+    r_aligning_moment: float = _num("N m", "1-sigma error of the Eq. 5 aligning-moment sensor "
+                                    "vs 2 tau_a (sensor + model)", gt=0.0)
+    excitation_ay: float = _num("m/s^2", "R_22 inflation (1 + (excitation_ay/|ay|)^2) at low "
+                                "lateral acceleration; 0 disables", ge=0.0)
+    p0_alpha: float = _num("rad^2", "initial variance of alpha_f", gt=0.0)
+    p0_mu: float = _num("-", "initial variance of mu", gt=0.0)
+    p_min: float = _num("-", "floor of both diagonal entries of P (in their units)", gt=0.0)
+    p_alpha_max: float = _num("rad^2", "cap of the alpha_f variance", gt=0.0)
+    p_mu_max: float = _num("-", "cap of the mu variance", gt=0.0)
+
+
+def load_ekf_settings(path: str | None = None) -> EKFSettings:
+    """Load an EKF file (path or packaged name; default ``estimator/ekf``)."""
+    from frictionlab.config import load_dataclass, resolve_config
+
+    return load_dataclass(resolve_config(path or "ekf", "estimator"), EKFSettings)
+
+
+def memory_names() -> tuple[str, ...]:
+    """Names of the EKF memory vector, in order (``P`` row-major, 2 x 2)."""
+    return ("initialized", "alpha_f", "mu", "P_aa", "P_am", "P_ma", "P_mm", *FILTER_NAMES,
+            "mode")
+
+
+@dataclass(frozen=True)
+class EKFStep:
+    """The built EKF step and its layout.
+
+    Attributes
+    ----------
+    function : ``ekf_step(mem, meas, flags, dt) -> (mem_next, out)``
+    memory : names of the memory entries
+    initial_memory : memory before the first sample
+    n_sub : RK4 sub-steps per sample
+    dt_max : longest interval integrated, ``n_sub RK4_GAP_LIMIT / lambda_max``; a longer
+        one is a gap and restarts the filters [s]
+    model : ``ekf_model(alpha_f, mu, filt, meas, flags, dt) -> (alpha_next, filt_next,
+        Phi, h, H)``, the pieces the step is made of (for derivative tests)
+    """
+
+    function: ca.Function
+    memory: tuple[str, ...]
+    initial_memory: np.ndarray
+    n_sub: int
+    dt_max: float
+    model: ca.Function
+
+
+def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
+                 speeds=(5.0, 10.0, 20.0, 40.0), n_alpha: int = 15,
+                 n_mu: int = 8) -> tuple[int, float, float]:
+    """RK4 sub-steps of the EKF prediction from its own Jacobian and the filter poles.
+
+    The prediction integrates only the open-loop model (the correction is discrete), so
+    the stiffest continuous poles are ``df/dalpha_f`` (Eq. 36) over a grid of slip
+    angles, friction, speed (from ``min_speed``) and yaw rate, and the SVF natural
+    frequency ``wn``.
+
+    Returns
+    -------
+    n_sub : int
+        ``max(1, ceil(lambda_max dt / rk4_margin))`` at the nominal rate.
+    lambda_max : float
+        Largest pole magnitude [1/s].
+    dt_max : float
+        ``n_sub rk4_margin / lambda_max`` [s], the longest stable interval.
+    """
+    x, th, vx, r = (ca.SX.sym(n) for n in ("x", "th", "vx", "r"))
+    loads = wheel_loads(veh, 0.0, 0.0, False)
+    f, _ = lateral_model(x, th, vx, r, 0.0, 0.0, WheelInputs((0.0,) * 4, loads), veh)
+    fn = ca.Function("dfdx", [x, th, vx, r], [ca.jacobian(f, x)])
+    pts = []
+    for mu in np.linspace(max(settings.mu_min, 0.1), settings.mu_max, n_mu):
+        sl_f = float(slip_angle_at_saturation(mu, veh.Fz_front, veh.tire.cp, veh.tire.l))
+        sl_r = float(slip_angle_at_saturation(mu, veh.Fz_rear, veh.tire.cp, veh.tire.l))
+        for af in np.linspace(-0.95, 0.95, n_alpha) * sl_f:
+            for ar in np.linspace(-0.95, 0.95, n_alpha) * sl_r:
+                for v in (settings.min_speed, *speeds):
+                    pts.append((af, mu, v, (af - ar) * v / veh.wheelbase))
+    P = np.asarray(pts).T  # noqa: N806
+    lam_model = float(np.max(np.abs(np.asarray(fn.map(P.shape[1])(*[P[i:i + 1]
+                                                                     for i in range(4)])))))
+    lam = max(lam_model, 2.0 * math.pi * settings.filter_bandwidth)
+    dt = 1.0 / settings.rate
+    n_sub = max(1, math.ceil(lam * dt / settings.rk4_margin))
+    return n_sub, lam, n_sub * settings.rk4_margin / lam
+
+
+def _sym2(p_aa, p_am, p_mm):
+    return ca.vertcat(ca.horzcat(p_aa, p_am), ca.horzcat(p_am, p_mm))
+
+
+def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKFSettings,
+                   n_sub: int | None = None) -> EKFStep:
+    """Build the EKF step (see the module notes).
+
+    Parameters
+    ----------
+    veh : vehicle (values baked into the Function as constants)
+    settings : the integrated estimator's settings (filters, ``min_speed``, ``mu_*``,
+        ``rate``, ``rk4_margin``, ``load_transfer``, ``speed_reference``)
+    ekf : noise covariances and covariance guards
+    n_sub : RK4 sub-steps per sample (default: :func:`ekf_substeps`)
+    """
+    cfg = settings
+    n_auto, lam, _ = ekf_substeps(veh, cfg)
+    n_sub = n_auto if n_sub is None else int(n_sub)
+    if n_sub < 1:
+        raise UserInputError(f"n_sub must be >= 1, got {n_sub}")
+    dt_max = n_sub * RK4_GAP_LIMIT / lam
+    names = memory_names()
+    idx = {n: i for i, n in enumerate(names)}
+    nf = len(FILTER_NAMES)
+    bank = FilterBank.from_settings(cfg)
+
+    # ---- the model pieces, as one Function of symbolic (alpha, mu, filters) --------
+    a_s, mu_s, dt_s = ca.SX.sym("alpha_f"), ca.SX.sym("mu"), ca.SX.sym("dt")
+    xf_s = ca.SX.sym("filt", nf)
+    meas_s = ca.SX.sym("meas", len(MEAS_NAMES))
+    flags_s = ca.SX.sym("flags", len(FLAG_NAMES))
+    m_, f_ = clipped_inputs(meas_s, flags_s)
+    wheels, _ = wheel_inputs(veh, cfg, m_, f_["has_wheel_speeds"])
+    has_dd = f_["has_delta_dot"]
+
+    def rhs(s):
+        xf = s[1:]
+        sig = bank.signals(xf, m_, has_dd)
+        f_val, _ = lateral_model(s[0], mu_s, m_["vx"], sig["r"], sig["delta"],
+                                 sig["delta_dot"], wheels, veh)
+        return ca.vertcat(f_val, bank.rhs(xf, m_))
+
+    s = ca.vertcat(a_s, xf_s)
+    h = dt_s / n_sub
+    for _ in range(n_sub):
+        k1 = rhs(s)
+        k2 = rhs(s + 0.5 * h * k1)
+        k3 = rhs(s + 0.5 * h * k2)
+        k4 = rhs(s + h * k3)
+        s = s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    z_s = ca.vertcat(a_s, mu_s)
+    phi = ca.jacobian(ca.vertcat(s[0], mu_s), z_s)                 # discretised Eq. 36
+    sig_s = bank.signals(xf_s, m_, has_dd)
+    _, h_s = lateral_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
+                           sig_s["delta_dot"], wheels, veh)
+    H_s = ca.jacobian(h_s, z_s)  # noqa: N806
+    y_s = ca.vertcat(veh.mass * sig_s["ay"], aligning_moment_sensor(veh, sig_s))
+    model = ca.Function("ekf_model", [a_s, mu_s, xf_s, meas_s, flags_s, dt_s],
+                        [s[0], s[1:], phi, h_s, H_s, y_s],
+                        ["alpha_f", "mu", "filt", "meas", "flags", "dt"],
+                        ["alpha_next", "filt_next", "Phi", "h", "H", "y"])
+
+    # ---- the step ---------------------------------------------------------------
+    mem = ca.SX.sym("mem", len(names))
+    meas = ca.SX.sym("meas", len(MEAS_NAMES))
+    flags = ca.SX.sym("flags", len(FLAG_NAMES))
+    dt = ca.SX.sym("dt")
+    M = {n: mem[i] for n, i in idx.items()}  # noqa: N806
+    m_, f_ = clipped_inputs(meas, flags)
+    dt_c = clip(dt, 1e-5, 1.0)
+    fresh = M["initialized"] < 0.5
+    first = ca.logic_or(ca.logic_or(fresh, f_["reset"]), dt_c > dt_max)
+    valid = ca.logic_and(m_["vx"] > cfg.min_speed, ca.logic_not(f_["hold"]))
+    update_on = ca.logic_and(valid, f_["enable_lateral"])
+
+    xf0 = ca.if_else(first, FilterBank.initial(m_), ca.vertcat(*[M[n] for n in FILTER_NAMES]))
+    alpha0 = ca.if_else(first, 0.0, M["alpha_f"])
+    mu0 = ca.if_else(fresh, cfg.mu_init, clip(M["mu"], cfg.mu_min, cfg.mu_max))
+    pa0 = ca.if_else(first, ekf.p0_alpha, M["P_aa"])
+    pam0 = ca.if_else(first, 0.0, 0.5 * (M["P_am"] + M["P_ma"]))
+    pm0 = ca.if_else(fresh, ekf.p0_mu, M["P_mm"])
+    P0 = _sym2(pa0, pam0, pm0)  # noqa: N806
+
+    a_pred_v, xf1, phi_v, _, _, _ = model(alpha0, mu0, xf0, meas, flags, dt_c)
+    a_pred = ca.if_else(valid, a_pred_v, alpha0)
+    Phi = ca.if_else(valid, phi_v, ca.DM.eye(2))  # noqa: N806
+    Q = ca.diag(ca.vertcat(ca.if_else(valid, ekf.q_alpha, 0.0), ekf.q_mu)) * dt_c  # noqa: N806
+    P1 = ca.mtimes([Phi, P0, Phi.T]) + Q  # noqa: N806
+
+    # measurement update at the end of the interval (filters at sample k)
+    _, _, _, h_k, H, y_k = model(a_pred, mu0, xf1, meas, flags, dt_c)  # noqa: N806
+    ay_abs = ca.fabs(m_["ay"])
+    infl = 1.0
+    if ekf.excitation_ay > 0.0:
+        infl = 1.0 + (ekf.excitation_ay / ca.fmax(ay_abs, 1e-3)) ** 2
+    R = ca.diag(ca.vertcat(ekf.r_lateral_force**2, ekf.r_aligning_moment**2 * infl))  # noqa: N806
+    S = ca.mtimes([H, P1, H.T]) + R  # noqa: N806
+    det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+    S_inv = ca.vertcat(ca.horzcat(S[1, 1], -S[0, 1]),  # noqa: N806
+                       ca.horzcat(-S[1, 0], S[0, 0])) / ca.fmax(det, 1e-30)
+    K = ca.mtimes([P1, H.T, S_inv])  # noqa: N806
+    innov = y_k - h_k
+    z_upd = ca.vertcat(a_pred, mu0) + ca.mtimes(K, innov)
+    IKH = ca.DM.eye(2) - ca.mtimes(K, H)  # noqa: N806
+    P_upd = ca.mtimes([IKH, P1, IKH.T]) + ca.mtimes([K, R, K.T])  # noqa: N806 - Joseph
+    alpha1 = ca.if_else(update_on, z_upd[0], a_pred)
+    mu1 = ca.if_else(update_on, z_upd[1], mu0)
+    P2 = ca.if_else(update_on, P_upd, P1)  # noqa: N806
+
+    alpha_out = clip(alpha1, -1.0, 1.0)
+    mu_hat = clip(mu1, cfg.mu_min, cfg.mu_max)
+    p_aa = clip(P2[0, 0], ekf.p_min, ekf.p_alpha_max)
+    p_mm = clip(P2[1, 1], ekf.p_min, ekf.p_mu_max)
+    lim = 0.999 * ca.sqrt(p_aa * p_mm)
+    p_am = clip(0.5 * (P2[0, 1] + P2[1, 0]), -lim, lim)
+    mode = ca.if_else(update_on, float(LATERAL), float(OPEN_LOOP))
+
+    new = {"initialized": 1.0, "alpha_f": alpha_out, "mu": mu_hat, "P_aa": p_aa,
+           "P_am": p_am, "P_ma": p_am, "P_mm": p_mm, "mode": mode}
+    new.update(dict(zip(FILTER_NAMES, ca.vertsplit(xf1), strict=True)))
+    mem_next = ca.vertcat(*[new[n] for n in names])
+    out = ca.vertcat(mu_hat, alpha_out, mode, 0.0)
+    fn = ca.Function("ekf_step", [mem, meas, flags, dt], [mem_next, out],
+                     ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
+    init = np.zeros(len(names))
+    init[idx["mu"]] = cfg.mu_init
+    init[idx["P_aa"]] = ekf.p0_alpha
+    init[idx["P_mm"]] = ekf.p0_mu
+    init[idx["mode"]] = OPEN_LOOP
+    return EKFStep(fn, names, init, n_sub, dt_max, model)
+
+
+def _fill_held(values: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """Non-finite values at held samples replaced by the last finite one (else 0)."""
+    bad = hold & ~np.isfinite(values)
+    if not bad.any():
+        return values
+    idx = np.where(~bad, np.arange(len(values)), 0)
+    np.maximum.accumulate(idx, out=idx)
+    filled = values[idx]
+    filled[~np.isfinite(filled) & hold] = 0.0
+    return filled
+
+
+class EKFEstimator:
+    """The EKF baseline behind the :class:`frictionlab.runtime.api.Estimator` interface.
+
+    Parameters
+    ----------
+    vehicle : vehicle parameters
+    settings : the integrated estimator's settings (filters, guards, clamps, rate)
+    ekf : noise covariances (default: the packaged ``estimator/ekf.yaml``)
+    backend : ``"casadi"`` (the EKF has no C build yet)
+    build_dir : unused (accepted for interface compatibility)
+
+    Examples
+    --------
+    >>> with EKFEstimator(load_vehicle("jaguar_s_type"),
+    ...                   load_estimator_settings(None)) as est:   # doctest: +SKIP
+    ...     result = est.run(read_log("d.csv"))
+    """
+
+    method = "ekf"
+
+    def __init__(self, vehicle: VehicleParameters, settings: EstimatorSettings,
+                 ekf: EKFSettings | None = None, backend: str = "casadi",
+                 build_dir: str | Path | None = None):
+        if backend != "casadi":
+            raise UserInputError(f"the ekf method has only the 'casadi' backend, got "
+                                 f"{backend!r}")
+        self.backend, self.settings = backend, settings
+        self.ekf = ekf if ekf is not None else load_ekf_settings(None)
+        self.build = None
+        self._step = build_ekf_step(vehicle, settings, self.ekf)
+        self.memory_names = self._step.memory
+        self._mem = self._step.initial_memory.copy()
+        self._batch: dict[int, ca.Function] = {}
+
+    @property
+    def memory(self) -> np.ndarray:
+        """A copy of the EKF memory (:func:`memory_names`)."""
+        return self._mem.copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The present covariance ``P`` (2 x 2) of ``(alpha_f [rad], mu [-])``."""
+        i = self.memory_names.index("P_aa")
+        return self._mem[i:i + 4].reshape(2, 2).copy()
+
+    def reset(self) -> None:
+        """Forget everything (back to the memory before the first sample)."""
+        self._mem = self._step.initial_memory.copy()
+
+    def step(self, meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
+        """One sample: ``meas`` in the order of :data:`MEAS_NAMES`, ``dt`` [s]; returns
+        ``(mu_hat, alpha_f_hat [rad], mode, mu_lower)``."""
+        from frictionlab.runtime.api import method_flags
+
+        if flags is None:
+            flags = method_flags("ekf", True, False)
+        mem, out = self._step.function(self._mem, meas, flags, dt)
+        self._mem = np.asarray(mem).ravel()
+        return np.asarray(out).ravel()
+
+    def run_arrays(self, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray,
+                   return_memory: bool = False):
+        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) [s].
+
+        Returns
+        -------
+        out : ndarray (n, 4)
+        memory : ndarray (n, n_mem), only with ``return_memory`` (memory after each sample)
+        """
+        from frictionlab.runtime.api import CHUNK
+
+        n = len(dt)
+        outs, mems = [], []
+        for i0 in range(0, n, CHUNK):
+            i1 = min(n, i0 + CHUNK)
+            m = i1 - i0
+            if m not in self._batch:
+                self._batch[m] = self._step.function.mapaccum(m)
+            mem, out = self._batch[m](self._mem, np.asarray(meas[i0:i1]).T,
+                                      np.asarray(flags[i0:i1]).T, np.asarray(dt[i0:i1]))
+            mem = np.asarray(mem)
+            self._mem = mem[:, -1].ravel()
+            outs.append(np.asarray(out).T)
+            mems.append(mem.T)
+        out = np.vstack(outs) if outs else np.zeros((0, len(OUT_NAMES)))
+        if return_memory:
+            return out, (np.vstack(mems) if mems else np.zeros((0, len(self.memory_names))))
+        return out
+
+    def run(self, log: Mapping[str, np.ndarray], quality=None):
+        """Estimate over a whole log (canonical columns) from the current memory.
+
+        Parameters
+        ----------
+        log : Mapping[str, ndarray]
+            Canonical columns (SI units).
+        quality : object with bool arrays ``hold`` and ``reset``, optional
+            Per-sample flags, as for :meth:`frictionlab.runtime.api.Estimator.run`:
+            ``hold`` sets the ``hold`` flag (non-finite values there are replaced by
+            the last finite one, else 0); ``reset`` sets the ``reset`` flag and the
+            nominal interval for that sample.
+
+        Returns
+        -------
+        frictionlab.runtime.api.EstimateResult
+        """
+        from frictionlab.runtime.api import (
+            EstimateResult,
+            measurement_matrix,
+            method_flags,
+            sample_intervals,
+        )
+
+        n = len(log["t"])
+        hold = reset = None
+        if quality is not None:
+            hold = np.asarray(quality.hold, dtype=bool)
+            reset = np.asarray(quality.reset, dtype=bool)
+            if hold.shape != (n,) or reset.shape != (n,):
+                raise UserInputError(f"quality flags of shape {hold.shape}/{reset.shape} for "
+                                     f"a log of {n} samples")
+            log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
+                   for k, v in log.items()}
+        meas, has_w, has_dd = measurement_matrix(log)
+        t = np.asarray(log["t"], dtype=float)
+        dt = sample_intervals(t, 1.0 / self.settings.rate)
+        flags = np.tile(method_flags("ekf", has_w, has_dd), (len(t), 1))
+        if hold is not None:
+            flags[:, FLAG_NAMES.index("hold")] = hold
+            flags[:, FLAG_NAMES.index("reset")] = reset & ~hold
+            dt = np.where(reset, 1.0 / self.settings.rate, dt)
+        out = self.run_arrays(meas, flags, dt)
+        return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
+                              out[:, 3].copy())
+
+    def close(self) -> None:
+        """Nothing to release (the casadi backend holds no native handle)."""
+
+    def __enter__(self) -> EKFEstimator:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
