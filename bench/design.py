@@ -20,7 +20,7 @@ from frictionlab.design.region import RegionEvaluator, sample_margin_function
 from frictionlab.design.settings import DesignSettings
 from frictionlab.models.functions import parameter_vector
 
-PAPER = np.array([52.4, 2.5e-9, 2.8e-6, 1.8e-8, 1.9e-4])
+PAPER = np.array([52.4, 2.5e-9, 2.8e-6, 1.8e-8, 1.9e-4])  # Eq. 22
 
 
 def main() -> None:
@@ -35,7 +35,7 @@ def main() -> None:
     region.evaluate(PAPER)
     vec_rate = region.n_evaluations / (time.perf_counter() - t0)
 
-    one = sample_margin_function(obs)
+    one = sample_margin_function(obs, region.reading)
     n_pts = 20
     t0 = time.perf_counter()
     count = 0
@@ -58,6 +58,11 @@ def main() -> None:
         "rs_fraction": result.rs_fraction,
         "rs_fraction_paper_gains": result.rs_fraction_paper_gains,
         "rs_fraction_unit_gains": result.rs_fraction_unit_gains,
+        "activation_alpha_bar": [result.gains.metrics["activation_alpha_bar_min"],
+                                 result.gains.metrics["activation_alpha_bar_max"]],
+        "search": {r.start: {"status": r.status, "iterations": r.iterations,
+                             "kkt": r.kkt, "last_step": r.last_step,
+                             "wall_time_s": round(r.wall_time, 1)} for r in result.starts},
     }, indent=2))
 
 

@@ -67,6 +67,14 @@ PENALTY = 1.0e4
 """Weight of the continuity defects (rad, rad/s, divided by 1e-3 like the residuals)."""
 
 
+DENSE_MAX_NFEV = 25
+"""Cap on scipy's iterations for the dense multiple-shooting case (it runs for many minutes
+otherwise)."""
+SPARSE_MAX_NFEV = 200
+"""Cap for the sparse-difference multiple-shooting case (the penalty form is ill-conditioned
+and creeps for many minutes at the tolerances used)."""
+
+
 def _best(fn, repeat: int = REPEAT):
     best, out = np.inf, None
     for _ in range(repeat):
@@ -194,7 +202,11 @@ def steering_bench(s: IdentificationSettings, veh) -> dict:
         pen(pen.mx_in(0)), pen.mx_in(0))]).sparsity_out(0)
     rows, cols = jac_sp.get_triplet()
     pattern = csc_matrix((np.ones(len(rows)), (rows, cols)), shape=jac_sp.shape)
-    for tag, kw in (("dense", {"repeat": 1}), ("jac_sparsity", {"jac_sparsity": pattern})):
+    # The dense case costs n_variables + 1 residual evaluations per Jacobian: it is capped
+    # at DENSE_MAX_NFEV evaluations and reported with its status (0 = stopped by the cap).
+    for tag, kw in (("dense", {"repeat": 1, "max_nfev": DENSE_MAX_NFEV}),
+                    ("jac_sparsity", {"repeat": 1, "max_nfev": SPARSE_MAX_NFEV,
+                                      "jac_sparsity": pattern})):
         wall, ls, nfev = _scipy(lambda ww: np.asarray(pen(ww)).ravel(), gn.w0, jac="2-point",
                                 **kw)
         vals = {k: float(v) for k, v in values(ls.x).items()}

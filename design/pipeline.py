@@ -20,6 +20,7 @@ from frictionlab.design.observer import GAIN_NAMES, build_observer, check_l1_for
 from frictionlab.design.region import RegionEvaluator, q_positive_fraction
 from frictionlab.design.search import ProgressCallback, StartResult, random_starts, search_gains
 from frictionlab.design.settings import DesignSettings
+from frictionlab.design.simulate import settling_times
 from frictionlab.errors import UserInputError
 from frictionlab.models.functions import parameter_vector
 from frictionlab.models.parameters import L1_FORMS, ObserverGains, VehicleParameters
@@ -73,6 +74,52 @@ def paper_gains_vector(settings: DesignSettings) -> np.ndarray:
     return np.array([getattr(g, n) for n in GAIN_NAMES])
 
 
+ACTIVATION_LEVEL = 0.5
+"""RS fraction (over the other grid axes) above which an |alpha_f| / alpha_f,sl is active."""
+
+
+def activation_profile(region: RegionEvaluator, inside: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """RS fraction per ``|alpha_f| / alpha_f,sl`` value of the grid.
+
+    ``inside`` is the indicator of :meth:`RegionEvaluator.indicator`; the fraction at
+    ``a`` is the mean over every other grid axis (alpha_r / alpha_r,sl, mu, vx, delta,
+    delta_dot) and over both signs ``+-a``.  Returns ``(abs_alpha_bar, fraction)``,
+    ascending.
+    """
+    af = np.round(np.abs(region.points.alpha_f_bar), 12)
+    levels = np.unique(af)
+    frac = np.array([float(np.mean(inside[af == a])) for a in levels])
+    return levels, frac
+
+
+def activation_box(levels: np.ndarray, frac: np.ndarray,
+                   level: float = ACTIVATION_LEVEL) -> tuple[float, float]:
+    """``(min, max)`` of ``|alpha_f| / alpha_f,sl`` where the profile exceeds ``level``.
+
+    The interval is the contiguous run of grid values above ``level`` around the
+    profile's maximum, its ends refined by linear interpolation of the crossing
+    between neighbouring grid values.  ``(nan, nan)`` if no value exceeds ``level``.
+    """
+    above = frac > level
+    if not above.any():
+        return float("nan"), float("nan")
+    i = j = int(np.argmax(frac))
+    while i > 0 and above[i - 1]:
+        i -= 1
+    while j < len(frac) - 1 and above[j + 1]:
+        j += 1
+
+    def cross(k_out: int, k_in: int) -> float:
+        f0, f1 = frac[k_out], frac[k_in]
+        t = (level - f0) / (f1 - f0)
+        return float(levels[k_out] + t * (levels[k_in] - levels[k_out]))
+
+    lo = cross(i - 1, i) if i > 0 else float(levels[0])
+    hi = cross(j + 1, j) if j < len(frac) - 1 else float(levels[-1])
+    return lo, hi
+
+
 def run_design(vehicle: VehicleParameters, settings: DesignSettings,
                progress: ProgressCallback | None = None) -> DesignResult:
     """Design the observer gains of Eq. 16 for ``vehicle`` (Eq. 15).
@@ -109,7 +156,12 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
         raise UserInputError("search.starts is empty and n_random_starts = 0: nothing to do")
     LOG.info("optimisation grid: %d points x %d samples x %d members", opt.points.size,
              opt.samples.shape[1], opt.members.shape[1])
-    results = search_gains(opt, settings.search, starts, progress, observer=obs)
+    settle = None
+    if settings.search.settling_check:
+        def settle(g: np.ndarray) -> float:
+            return max(settling_times(obs, p, g).values())
+    results = search_gains(opt, settings.search, starts, progress, observer=obs,
+                           settling=settle)
     best = max(results, key=lambda r: (r.best_rs_fraction, r.surrogate))
     if best.best_rs_fraction < -1.5:
         LOG.warning("no iterate satisfies max_pole; keeping the best start anyway")
@@ -117,9 +169,17 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
 
     val = RegionEvaluator.build(obs, vehicle, settings, settings.validation_grid,
                                 settings.validation_annulus, p)
-    frac = val.fraction(designed)
+    inside = val.indicator(designed)
+    frac = float(np.dot(val.weights, inside))
     frac_paper = val.fraction(paper)
     frac_unit = val.fraction(UNIT_GAINS)
+    levels, profile = activation_profile(val, inside)
+    act_lo, act_hi = activation_box(levels, profile)
+    # settling [s] of the two runs of settling_times; None: not within the run
+    settling = {k: round(v, 3) if np.isfinite(v) else None
+                for k, v in settling_times(obs, p, designed).items()}
+    settling_paper = {k: round(v, 3) if np.isfinite(v) else None
+                      for k, v in settling_times(obs, p, paper).items()}
     q_pos = {form: q_positive_fraction(build_observer(form), val.points, p, UNIT_GAINS)
              for form in L1_FORMS}
     wall = time.perf_counter() - t0
@@ -130,12 +190,26 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
     provenance["best_start"] = best.start
     provenance["q_positive_fraction_unit_gains"] = q_pos
     provenance["rs_fraction_optimisation_grid"] = best.best_rs_fraction
+    provenance["search"] = {r.start: {
+        "status": r.status, "iterations": r.iterations, "kkt": float(r.kkt),
+        "last_step": float(r.last_step), "surrogate": float(r.surrogate),
+        "rs_fraction_optimisation_grid": float(r.best_rs_fraction),
+        "settling_s": float(r.settling) if np.isfinite(r.settling) else None,
+        "k4_factor": float(r.k4_factor),
+        "wall_time_s": round(float(r.wall_time), 2)} for r in results}
     provenance["wall_time_s"] = round(wall, 2)
     gains = ObserverGains(
         **{n: float(v) for n, v in zip(GAIN_NAMES, designed, strict=True)},
         l1_form=settings.l1_form,
         metrics={"rs_fraction": frac, "rs_fraction_paper_gains": frac_paper,
-                 "rs_fraction_unit_gains": frac_unit},
+                 "rs_fraction_unit_gains": frac_unit,
+                 "settling_s": settling, "settling_s_paper_gains": settling_paper,
+                 "activation_alpha_bar_min": act_lo, "activation_alpha_bar_max": act_hi,
+                 "activation_level": ACTIVATION_LEVEL,
+                 "activation_profile": {"abs_alpha_f_bar": [round(float(a), 4)
+                                                            for a in levels],
+                                        "rs_fraction": [round(float(f), 4)
+                                                        for f in profile]}},
         design=provenance)
     return DesignResult(gains=gains, rs_fraction=frac, rs_fraction_paper_gains=frac_paper,
                         rs_fraction_unit_gains=frac_unit, q_positive_unit_gains=q_pos,

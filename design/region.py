@@ -109,14 +109,50 @@ def make_grid(grid: GridSettings, veh: VehicleParameters, mu_max: float) -> Grid
 
 
 def annulus_samples(ann: AnnulusSettings) -> np.ndarray:
-    """Error samples ``(e1 / alpha_f,sl(mu_max), e2 / mu_max)`` on the box, shape (2, K).
+    """Error samples of D(eps1, eps2), shape (2, K); meaning depends on ``placement``.
 
-    Which of them lie in ``D(eps1, eps2)`` depends on ``P`` and is decided inside
-    :func:`point_function` (Eq. 14).
+    ``box``: ``(e1 / alpha_f,sl(mu_max), e2 / mu_max)`` on the box; which of them lie
+    in ``D(eps1, eps2)`` depends on ``P`` and is decided inside :func:`point_function`.
+    ``boundary``: ``(angle [rad], radius / eps_max)`` on the two ellipses
+    ``e'Pe = eps1^2, eps2^2`` (radii inset by :data:`RADIUS_INSET`; the radius factors
+    are filled in by :func:`point_function` from the constants).
     """
-    a, b = np.meshgrid(np.linspace(-1.0, 1.0, ann.n_e1), np.linspace(-1.0, 1.0, ann.n_e2),
-                       indexing="ij")
-    return np.vstack([a.ravel(), b.ravel()])
+    if ann.placement == "box":
+        a, b = np.meshgrid(np.linspace(-1.0, 1.0, ann.n_e1), np.linspace(-1.0, 1.0, ann.n_e2),
+                           indexing="ij")
+        return np.vstack([a.ravel(), b.ravel()])
+    n_ang = max(4, (ann.n_e1 * ann.n_e2) // 2)
+    th = np.linspace(0.0, 2.0 * np.pi, n_ang, endpoint=False)
+    # second row: 0 = inner ellipse, 1 = outer ellipse
+    return np.vstack([np.concatenate([th, th]),
+                      np.concatenate([np.zeros(n_ang), np.ones(n_ang)])])
+
+
+@dataclass(frozen=True)
+class Reading:
+    """Build-time choices of the RS test (Eq. 14); see :class:`DesignSettings`.
+
+    Attributes
+    ----------
+    coordinates : ``normalised`` or ``physical`` (error coordinates of V)
+    decay : ``absolute``, ``relative`` or ``inner`` (reading of d)
+    placement : ``box`` or ``boundary`` (error samples)
+    evaluation : ``worst_case`` or ``per_member`` (uncertainty set)
+    estimate_range : ``positive`` or ``model`` (admissible estimates, :func:`_admissible`)
+    """
+
+    coordinates: str = "normalised"
+    decay: str = "absolute"
+    placement: str = "box"
+    evaluation: str = "worst_case"
+    estimate_range: str = "positive"
+
+    @classmethod
+    def of(cls, settings: DesignSettings, annulus: AnnulusSettings) -> Reading:
+        """The reading of ``settings`` with the sample placement of ``annulus``."""
+        return cls(coordinates=settings.coordinates, decay=settings.decay,
+                   placement=annulus.placement, evaluation=settings.uncertainty.evaluation,
+                   estimate_range=settings.estimate_range)
 
 
 def uncertainty_members(unc: UncertaintySettings) -> np.ndarray:
@@ -156,64 +192,128 @@ def design_constants(settings: DesignSettings, veh: VehicleParameters,
 N_CONST = 7
 """Length of the constants vector of :func:`design_constants`."""
 
+EDGE_SHIFT = 4.0
+"""Outward shift (in bands) of the soft annulus edges: weight 0.98 at the hard edge."""
 
-def _error_geometry(w, g, c):
-    """Actual error, ``e'Pe``, hard membership of D and soft weight of one sample."""
+BOX_BAND = 0.02
+"""Width of the smooth error-box edges (boundary placement), in units of e / e_max."""
+
+
+def _error_geometry(w, g, c, reading: Reading):
+    """Error ``(e1 [rad], e2 [-])``, V, eps1^2, hard membership of D and soft weight.
+
+    ``V = e'Pe`` in the coordinates of ``reading``: ``physical`` ``p1 e1^2 + e2^2``,
+    ``normalised`` ``p1 (e1/alpha_f,sl)^2 + (e2/mu_max)^2``; ``eps_max^2 = e_max'P e_max``
+    in the same coordinates.
+    """
     p1 = g[0]
-    mu_max, a_sl, mu_hat_min = c[1], c[2], c[3]
+    mu_max, a_sl = c[1], c[2]
     f1, f2, band = c[4], c[5], c[6]
-    e1, e2 = w[0, :] * a_sl, w[1, :] * mu_max
-    epe = p1 * e1**2 + e2**2
-    eps_max2 = p1 * a_sl**2 + mu_max**2
-    q = epe / eps_max2
-    in_d = ca.logic_and(q > f1**2, q < f2**2)
-    soft_w = _sigmoid((q - f1**2) / band) * _sigmoid((f2**2 - q) / band)
-    return e1, e2, epe, in_d, soft_w, mu_hat_min
+    if reading.coordinates == "normalised":
+        s1, s2 = a_sl, mu_max           # e = diag(s) e~
+    else:
+        s1, s2 = 1.0, 1.0
+    eps_max2 = p1 * (a_sl / s1) ** 2 + (mu_max / s2) ** 2
+    if reading.placement == "box":
+        e1, e2 = w[0, :] * a_sl, w[1, :] * mu_max
+        epe = p1 * (e1 / s1) ** 2 + (e2 / s2) ** 2
+        q = epe / eps_max2
+        in_d = ca.logic_and(q > f1**2, q < f2**2)
+        # shifted by EDGE_SHIFT bands outwards: a sample just inside D counts fully (the
+        # surrogate errs on the conservative side of the hard indicator)
+        soft_w = (_sigmoid((q - f1**2) / band + EDGE_SHIFT)
+                  * _sigmoid((f2**2 - q) / band + EDGE_SHIFT))
+    else:
+        th, outer = w[0, :], w[1, :]
+        f = (1.0 - outer) * f1 * (1.0 + RADIUS_INSET) + outer * f2 * (1.0 - RADIUS_INSET)
+        rad = f * ca.sqrt(eps_max2)
+        e1 = s1 * rad * ca.cos(th) / ca.sqrt(p1)
+        e2 = s2 * rad * ca.sin(th)
+        epe = rad**2
+        b1, b2 = ca.fabs(e1) / a_sl, ca.fabs(e2) / mu_max
+        in_d = ca.logic_and(b1 <= 1.0, b2 <= 1.0)
+        soft_w = _sigmoid((1.0 - b1) / BOX_BAND) * _sigmoid((1.0 - b2) / BOX_BAND)
+    return e1, e2, epe, f1**2 * eps_max2, in_d, soft_w, (s1, s2)
+
+
+def _admissible(z, e1, e2, c, reading: Reading):
+    """Whether the estimate ``z_hat = z - e`` is one the RS test admits.
+
+    ``positive``: ``mu_hat >= mu_hat_min``; ``model``: also ``mu_hat <= mu_max`` and
+    ``|alpha_f_hat| <= alpha_f,sl(mu_hat)`` (the estimate in the range the paper
+    considers for the state, Sec. 2.2.2); ``tan alpha_sl`` is linear in mu (Eq. 23).
+    """
+    mu_hat = z[1] - e2
+    ok = mu_hat >= c[3]
+    if reading.estimate_range == "model":
+        a_sl_hat = ca.atan(mu_hat * ca.tan(c[2]) / c[1])
+        ok = ca.logic_and(ok, ca.logic_and(mu_hat <= c[1] * (1.0 + 1e-9),
+                                           ca.fabs(z[0] - e1) <= a_sl_hat))
+    return ok
+
+
+def _decay_term(reading: Reading, d, epe, eps1_sq):
+    """Right-hand side magnitude of Eq. 14: ``V_dot <= -term``."""
+    if reading.decay == "absolute":
+        return d
+    if reading.decay == "relative":
+        return d * epe
+    return d * eps1_sq
 
 
 def _sigmoid(x):
     return 0.5 * (1.0 + ca.tanh(0.5 * x))
 
 
-def sample_margin_function(obs: ObserverFunctions) -> ca.Function:
+def sample_margin_function(obs: ObserverFunctions,
+                           reading: Reading | None = None) -> ca.Function:
     """``(z, u, w[2], p, g, s, c) -> (margin [1/s], valid)`` for one sample (Eq. 14).
 
     ``w`` a column of :func:`annulus_samples`, ``c`` from :func:`design_constants`;
-    ``margin = -(V_dot + d)/(e'Pe)``, ``d = d_factor ||P||_2``; ``valid`` iff the error
-    is in ``D(eps1, eps2)`` and ``mu_hat >= mu_hat_min``.  Reference (unfactorised)
-    form of :func:`point_function`.
+    ``margin = -(V_dot + term)/V``, ``term = d``, ``d V`` or ``d eps1^2`` (``decay``),
+    ``d = d_factor ||P||_2``; ``valid`` iff the error is in ``D(eps1, eps2)`` (and the
+    error box) and ``mu_hat >= mu_hat_min``.  Reference (unfactorised) form of
+    :func:`point_function`.
     """
+    reading = reading or Reading()
     z, u, w = ca.SX.sym("z", 2), ca.SX.sym("u", 4), ca.SX.sym("w", 2)
     p = ca.SX.sym("p", obs.plant.size1_in(2))
     g, s, c = ca.SX.sym("g", 5), ca.SX.sym("s", 3), ca.SX.sym("c", N_CONST)
-    e1, e2, epe, in_d, _, mu_hat_min = _error_geometry(w, g, c)
-    valid = ca.logic_and(in_d, z[1] - e2 >= mu_hat_min)
-    _, v_dot, _ = obs.error_dynamics(z, ca.vertcat(e1, e2), u, p, g, s)
-    margin = -(v_dot + c[0] * ca.fmax(g[0], 1.0)) / epe
+    e1, e2, epe, eps1_sq, in_d, _, (s1, s2) = _error_geometry(w, g, c, reading)
+    valid = ca.logic_and(in_d, _admissible(z, e1, e2, c, reading))
+    e_dot, _, _ = obs.error_dynamics(z, ca.vertcat(e1, e2), u, p, g, s)
+    v_dot = 2.0 * (g[0] * e1 * e_dot[0] / s1**2 + e2 * e_dot[1] / s2**2)
+    d = c[0] * ca.fmax(g[0], 1.0)
+    margin = -(v_dot + _decay_term(reading, d, epe, eps1_sq)) / epe
     return ca.Function("rs_sample_margin", [z, u, w, p, g, s, c], [margin, valid],
                        ["z", "u", "w", "p", "g", "s", "c"], ["margin", "valid"])
 
 
 def point_function(obs: ObserverFunctions, samples: np.ndarray,
-                   members: np.ndarray) -> ca.Function:
-    """``(z, u, p, g, c, T) -> (min_margin, soft, n_valid)`` for one operating point.
+                   members: np.ndarray, reading: Reading | None = None) -> ca.Function:
+    """``(z, u, p, g, c, T) -> (min_margin, soft, n_valid, member_min)`` for one point.
 
     Reduces every error sample (``samples``, 2 x K) and plant member (``members``, 3 x M)
     of :func:`sample_margin_function` (same values, factorised: the observer side
     ``F(z_hat), H(z_hat), L(z_hat)`` is evaluated once per sample and the true plant
     once per member, then combined as K x M matrices): ``min_margin`` [1/s] over the
-    admissible ones (:data:`INVALID_MARGIN` if none), the smooth indicator
-    ``soft = sigmoid(softmin(m) / T)`` in (0, 1) and their count.  The soft-min is a
-    log-sum-exp of width :data:`SOFTMIN_WIDTH` over the clipped margins, each sample
-    weighted by a logistic of its distance to the annulus edges (smooth in ``p1``).
+    admissible ones (:data:`INVALID_MARGIN` if none), ``member_min`` (1 x M) the same
+    per member, the smooth indicator ``soft`` in (0, 1) and the count of admissible
+    sample-member pairs.  ``soft = sigmoid(softmin(m) / T)``, the soft-min a log-sum-exp
+    of width :data:`SOFTMIN_WIDTH` over the clipped margins of samples x members
+    (``worst_case``) or over the samples of each member, the logistics then averaged
+    over the members (``per_member``); each sample is weighted by a logistic of its
+    distance to the edges of D (smooth in ``p1``).
     """
+    reading = reading or Reading()
     z, u = ca.SX.sym("z", 2), ca.SX.sym("u", 4)
     p = ca.SX.sym("p", obs.plant.size1_in(2))
     g, c, temp = ca.SX.sym("g", 5), ca.SX.sym("c", N_CONST), ca.SX.sym("T")
     n_s, n_m = samples.shape[1], members.shape[1]
     p1 = g[0]
-    e1, e2, epe, in_d, soft_w, mu_hat_min = _error_geometry(ca.DM(samples), g, c)
-    admissible = z[1] - e2 >= mu_hat_min                          # 1 x K
+    e1, e2, epe, eps1_sq, in_d, soft_w, (s1, s2) = _error_geometry(ca.DM(samples), g, c,
+                                                                    reading)
+    admissible = _admissible(z, e1, e2, c, reading)               # 1 x K
     valid = ca.logic_and(in_d, admissible)
     z_hat = ca.repmat(z, 1, n_s) - ca.vertcat(e1, e2)             # 2 x K
     plant_k = obs.plant.map(n_s)
@@ -234,22 +334,36 @@ def point_function(obs: ObserverFunctions, samples: np.ndarray,
     dy2 = row(y_t[1, :]) - col(h_hat[1, :])
     ed1 = row(f_t[0, :]) - col(f_hat[0, :]) - col(l11) * dy1 - col(l12) * dy2
     ed2 = -col(l21) * dy1 - col(l22) * dy2
-    v_dot = 2.0 * (p1 * col(e1) * ed1 + col(e2) * ed2)
-    margin = -(v_dot + c[0] * ca.fmax(p1, 1.0)) / col(epe)        # K x M
+    v_dot = 2.0 * (p1 * col(e1 / s1**2) * ed1 + col(e2 / s2**2) * ed2)
+    d = c[0] * ca.fmax(p1, 1.0)
+    margin = -(v_dot + col(_decay_term(reading, d, epe, eps1_sq) * ca.DM.ones(1, n_s)))
+    margin = margin / col(epe)                                     # K x M
     ok = col(valid)
     masked = ca.if_else(ok, margin, INVALID_MARGIN)
-    min_margin = ca.mmin(masked)
-    # Smooth surrogate: clipped margins, weighted soft-min over samples x members
-    # (log-sum-exp, shift-invariant), then a logistic of temperature T.
+    member_min = ca.horzcat(*[ca.mmin(masked[:, j]) for j in range(n_m)])
+    min_margin = ca.mmin(member_min)
+    # Smooth surrogate: clipped margins, weighted soft-min (log-sum-exp, shift-invariant),
+    # then a logistic of temperature T.
+    # A sample's soft membership w of D blends its margin towards the clip value
+    # (w mt + (1 - w) clip): outside D it cannot be the minimum (a multiplicative weight
+    # in front of the exponential would let tiny weights dominate the log-sum-exp).
     mt = MARGIN_CLIP * ca.tanh(margin / MARGIN_CLIP)
     weight = col(soft_w * admissible)
-    m0 = ca.mmin(ca.if_else(weight > 1e-9, mt, MARGIN_CLIP))
-    total = ca.sum1(ca.sum2(weight * ca.exp(-(mt - m0) / SOFTMIN_WIDTH)))
-    soft_min = m0 - SOFTMIN_WIDTH * ca.log(total + 1e-300)
-    soft = _sigmoid(soft_min / temp)
+    mt = ca.if_else(col(admissible), weight * mt + (1.0 - weight) * MARGIN_CLIP, MARGIN_CLIP)
+
+    def soft_of(mt_part):
+        m0 = ca.mmin(mt_part)
+        total = ca.sum1(ca.sum2(ca.exp(-(mt_part - m0) / SOFTMIN_WIDTH)))
+        return _sigmoid((m0 - SOFTMIN_WIDTH * ca.log(total)) / temp)
+
+    if reading.evaluation == "worst_case":
+        soft = soft_of(mt)
+    else:
+        soft = sum(soft_of(mt[:, j]) for j in range(n_m)) / n_m
     return ca.Function("rs_point", [z, u, p, g, c, temp],
-                       [min_margin, soft, ca.sum1(ca.sum2(ok))],
-                       ["z", "u", "p", "g", "c", "T"], ["min_margin", "soft", "n_valid"])
+                       [min_margin, soft, ca.sum1(ca.sum2(ok)), member_min],
+                       ["z", "u", "p", "g", "c", "T"],
+                       ["min_margin", "soft", "n_valid", "member_min"])
 
 
 @dataclass(frozen=True)
@@ -265,6 +379,8 @@ class RegionEvaluator:
     p: np.ndarray
     c: np.ndarray
     point_map: ca.Function
+    reading: Reading
+    weights: np.ndarray
 
     @classmethod
     def build(cls, obs: ObserverFunctions, veh: VehicleParameters, settings: DesignSettings,
@@ -273,10 +389,15 @@ class RegionEvaluator:
         points = make_grid(grid, veh, settings.mu_max)
         samples = annulus_samples(annulus)
         members = uncertainty_members(settings.uncertainty)
-        fn = point_function(obs, samples, members)
+        reading = Reading.of(settings, annulus)
+        fn = point_function(obs, samples, members, reading)
         point_map = fn.map(points.size, "thread", MAP_THREADS)
+        weights = np.ones(points.size)
+        if grid.exclude_zero_slip:
+            weights[np.abs(points.alpha_f_bar) < 1e-12] = 0.0
         return cls(points=points, samples=samples, members=members, p=np.asarray(p, float),
-                   c=design_constants(settings, veh, annulus), point_map=point_map)
+                   c=design_constants(settings, veh, annulus), point_map=point_map,
+                   reading=reading, weights=weights / weights.sum())
 
     @property
     def n_evaluations(self) -> int:
@@ -287,26 +408,36 @@ class RegionEvaluator:
         """``(min_margin [1/s], soft, n_valid)`` per point, each shape (N,)."""
         out = self.point_map(self.points.z, self.points.u, self.p, np.asarray(gains, float),
                              self.c, temperature)
-        return tuple(np.asarray(o).ravel() for o in out)
+        return tuple(np.asarray(o).ravel() for o in out[:3])
+
+    def member_margins(self, gains: np.ndarray) -> np.ndarray:
+        """Smallest admissible margin [1/s] per point and member, shape (N, M)."""
+        out = self.point_map(self.points.z, self.points.u, self.p, np.asarray(gains, float),
+                             self.c, 1.0)
+        return np.asarray(out[3]).reshape(self.points.size, self.members.shape[1])
 
     def indicator(self, gains: np.ndarray) -> np.ndarray:
-        """Exact RS membership (Eq. 14) per point, bool array (N,).
+        """Exact RS membership (Eq. 14) per point, array (N,) of values in [0, 1].
 
-        In RS iff the smallest admissible margin is ``>= 0`` (no tolerance: the margin
-        already contains the rate ``d``).  NaN margins count as outside.
+        ``worst_case``: 1 iff the smallest admissible margin over samples and members
+        is ``>= 0`` (no tolerance: the margin already contains the rate ``d``);
+        ``per_member``: the share of members whose smallest margin is ``>= 0``.
+        NaN margins count as outside.
         """
-        min_margin, _, _ = self.evaluate(gains)
-        return np.nan_to_num(min_margin, nan=-np.inf) >= 0.0
+        mm = np.nan_to_num(self.member_margins(gains), nan=-np.inf) >= 0.0
+        if self.reading.evaluation == "worst_case":
+            return mm.all(axis=1).astype(float)
+        return mm.mean(axis=1)
 
     def fraction(self, gains: np.ndarray) -> float:
-        """RS size / grid size (Eq. 15, uniform grid measure)."""
-        return float(np.mean(self.indicator(gains)))
+        """RS size / grid size (Eq. 15, uniform grid measure; zero-slip line optional)."""
+        return float(np.dot(self.weights, self.indicator(gains)))
 
     def symbolic_surrogate(self, gains_sym: ca.MX, temperature: float) -> ca.MX:
-        """Mean smooth indicator over the grid as an MX expression of the gains."""
-        _, soft, _ = self.point_map(self.points.z, self.points.u, self.p, gains_sym,
-                                    self.c, temperature)
-        return ca.sum2(soft) / self.points.size
+        """Weighted mean smooth indicator over the grid as an MX expression of the gains."""
+        _, soft, _, _ = self.point_map(self.points.z, self.points.u, self.p, gains_sym,
+                                       self.c, temperature)
+        return ca.mtimes(soft, ca.DM(self.weights))
 
 
 def q_positive_fraction(obs: ObserverFunctions, points: GridPoints, p: np.ndarray,
@@ -326,18 +457,28 @@ def q_positive_fraction(obs: ObserverFunctions, points: GridPoints, p: np.ndarra
     return float(np.mean(ok))
 
 
+_POLE_CACHE: dict = {}
+"""The mapped ``A - LC`` Function of the last ``fastest_pole`` call (one grid at a time)."""
+
+
 def fastest_pole(obs: ObserverFunctions, points: GridPoints, p: np.ndarray,
                  gains: np.ndarray) -> float:
     """Largest ``|eigenvalue|`` [1/s] of ``A - LC`` (Eq. 9) over the grid, at ``z_hat = z``.
 
     Closed form for 2 x 2: ``tr/2 +- sqrt(tr^2/4 - det)``; NaN entries count as inf.
     """
-    z, u, pp, g = ca.SX.sym("z", 2), ca.SX.sym("u", 4), ca.SX.sym("p", len(p)), ca.SX.sym("g", 5)
-    a_m, c_m = obs.jacobians(z, u, pp)
-    m = a_m - obs.gain(z, u, pp, g) @ c_m
-    fn = ca.Function("a_minus_lc", [z, u, pp, g], [ca.vec(m)])
-    vals = np.asarray(fn.map(points.size, "thread", MAP_THREADS)(points.z, points.u, p,
-                                                                  np.asarray(gains, float)))
+    key = (id(obs), points.size, len(p))
+    fn = _POLE_CACHE.get(key)
+    if fn is None:
+        z, u = ca.SX.sym("z", 2), ca.SX.sym("u", 4)
+        pp, g = ca.SX.sym("p", len(p)), ca.SX.sym("g", 5)
+        a_m, c_m = obs.jacobians(z, u, pp)
+        m = a_m - obs.gain(z, u, pp, g) @ c_m
+        fn = ca.Function("a_minus_lc", [z, u, pp, g], [ca.vec(m)]).map(
+            points.size, "thread", MAP_THREADS)
+        _POLE_CACHE.clear()
+        _POLE_CACHE[key] = fn
+    vals = np.asarray(fn(points.z, points.u, p, np.asarray(gains, float)))
     m11, m21, m12, m22 = vals
     tr, det = m11 + m22, m11 * m22 - m12 * m21
     disc = (0.25 * tr**2 - det).astype(complex)

@@ -12,6 +12,7 @@ limited-memory BFGS Hessian) or IPOPT (same Hessian approximation) as a cross-ch
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -75,6 +76,19 @@ class StartResult:
     status : str
         Solver return status.
     iterations : int
+    kkt : float
+        Infinity norm of the projected gradient of the surrogate (w.r.t. log10 gains,
+        bound-active components dropped) at the final iterate: first-order
+        stationarity of the box-constrained problem [-].
+    last_step : float
+        Infinity norm of the last iterate change in log10 gains [-].
+    wall_time : float
+        [s].
+    settling : float
+        Settling time [s] of the selected gains (the slower of the two runs of
+        :func:`~frictionlab.design.simulate.settling_times`); ``nan`` without a check.
+    k4_factor : float
+        Factor the settling repair applied to ``k4`` of the selected iterate (1: none).
     """
 
     start: str
@@ -88,6 +102,11 @@ class StartResult:
     iterations: int
     best_gains: tuple[float, ...]
     best_rs_fraction: float
+    kkt: float = float("nan")
+    last_step: float = float("nan")
+    wall_time: float = float("nan")
+    settling: float = float("nan")
+    k4_factor: float = 1.0
 
 
 class _IterationCallback(ca.Callback):
@@ -128,7 +147,9 @@ class _IterationCallback(ca.Callback):
 def search_gains(region: RegionEvaluator, settings: SearchSettings,
                  starts: dict[str, np.ndarray],
                  progress: ProgressCallback | None = None,
-                 observer=None) -> list[StartResult]:
+                 observer=None,
+                 settling: Callable[[np.ndarray], float] | None = None
+                 ) -> list[StartResult]:
     """Run the multi-start SQP of Eq. 15 on ``region``.
 
     Parameters
@@ -143,6 +164,9 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
     observer : ObserverFunctions, optional
         If given, an iterate is eligible as ``best_gains`` only if its fastest pole of
         ``A - LC`` on the grid is ``<= settings.max_pole``.
+    settling : callable, optional
+        ``gains -> settling time [s]``; if given, the selected gains must also settle
+        within ``settings.max_settling`` (see :func:`_select`).
 
     Returns
     -------
@@ -157,7 +181,7 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
     w = ca.MX.sym("log10_gains", 5)
     gains = 10.0**w
     surrogate = region.symbolic_surrogate(gains, settings.temperature)
-    sur_fn = ca.Function("surrogate", [w], [surrogate])
+    sur_fn = ca.Function("surrogate", [w], [surrogate, ca.gradient(surrogate, w)])
     nlp = {"x": w, "f": -surrogate}
     lo = np.array([settings.p1_log10_range[0]] + [settings.log10_lower] * 4)
     hi = np.array([settings.p1_log10_range[1]] + [settings.log10_upper] * 4)
@@ -168,16 +192,15 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
             return True
         return fastest_pole(observer, region.points, region.p, g) <= settings.max_pole
     for name, g0 in starts.items():
+        t_start = time.perf_counter()
         w0 = np.clip(np.log10(np.asarray(g0, float)), lo, hi)
-        state: dict = {"it": 0, "best": (-1.0, 10.0**w0)}
-        if not _pole_ok(10.0**w0):
-            state["best"] = (-2.0, 10.0**w0)  # ineligible start: any eligible iterate wins
+        state: dict = {"it": 0, "x": [w0], "cands": [(region.fraction(10.0**w0), 10.0**w0)]}
 
         def report(x: np.ndarray, f: float, name: str = name, state: dict = state) -> None:
             g = 10.0**x
+            state["x"].append(np.array(x))
             frac = region.fraction(g)
-            if frac > state["best"][0] and _pole_ok(g):
-                state["best"] = (frac, g)
+            state["cands"].append((frac, g))
             item = SearchProgress(start=name, iteration=state["it"], surrogate=-f,
                                   rs_fraction=frac, gains=tuple(float(v) for v in g))
             LOG.debug("start %s it %d surrogate %.5f rs %.5f", name, state["it"], -f, frac)
@@ -204,32 +227,123 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
                         name, status)
         g_init, g_opt = 10.0**w0, 10.0**w_opt
         final_frac = region.fraction(g_opt)
-        if final_frac > state["best"][0] and _pole_ok(g_opt):
-            state["best"] = (final_frac, g_opt)
+        state["cands"].append((final_frac, g_opt))
+        best_frac, best_g, t_settle, k4_factor = _select(
+            region, settings, state["cands"], _pole_ok, settling, hi[4])
+        kkt = projected_gradient_norm(np.asarray(sur_fn(w_opt)[1]).ravel(), w_opt, lo, hi)
+        xs = state["x"]
+        last_step = float(np.max(np.abs(xs[-1] - xs[-2]))) if len(xs) > 1 else 0.0
+        LOG.info("start %s: %s after %d iterations, KKT %.2e, last step %.2e", name, status,
+                 int(stats.get("iter_count", state["it"])), kkt, last_step)
         results.append(StartResult(
             start=name, initial_gains=tuple(float(v) for v in g_init),
             gains=tuple(float(v) for v in g_opt),
-            surrogate_initial=float(sur_fn(w0)), surrogate=float(-sol["f"]),
+            surrogate_initial=float(sur_fn(w0)[0]), surrogate=float(-sol["f"]),
             rs_fraction_initial=region.fraction(g_init), rs_fraction=final_frac,
             status=status, iterations=int(stats.get("iter_count", state["it"])),
-            best_gains=tuple(float(v) for v in state["best"][1]),
-            best_rs_fraction=float(state["best"][0])))
+            best_gains=tuple(float(v) for v in best_g),
+            best_rs_fraction=float(best_frac), kkt=kkt, last_step=last_step,
+            wall_time=time.perf_counter() - t_start, settling=float(t_settle),
+            k4_factor=float(k4_factor)))
     return results
+
+
+def _select(region: RegionEvaluator, settings: SearchSettings,
+            cands: list[tuple[float, np.ndarray]], pole_ok: Callable[[np.ndarray], bool],
+            settling: Callable[[np.ndarray], float] | None, log10_k4_max: float
+            ) -> tuple[float, np.ndarray, float, float]:
+    """The selected iterate of one start: ``(rs_fraction, gains, settling [s], k4 factor)``.
+
+    Largest exact RS fraction on the optimisation grid among the iterates (start
+    included) whose fastest pole is ``<= max_pole`` and, if ``settling`` is given, that
+    settle within ``max_settling``.  The settling check is a closed-loop simulation
+    (~0.3 s), so it is run only on the ``settling_candidates`` best pole-admissible
+    iterates; one that fails is *repaired* by raising ``k4`` (the gain of the friction
+    correction, which sets the recovery rate from a large friction error) by the
+    smallest factor, found by bisection in log10 over ``(0, settling_k4_decades]``,
+    that makes it settle (then its RS fraction and pole are re-evaluated).  If no
+    candidate qualifies the start is returned with fraction ``-2``.
+    """
+    order = sorted(range(len(cands)), key=lambda i: -cands[i][0])  # stable: earliest first
+    admissible = []
+    for i in order:
+        if pole_ok(cands[i][1]):
+            admissible.append(cands[i])
+            if settling is None or len(admissible) >= settings.settling_candidates:
+                break
+    if not admissible:
+        return -2.0, cands[0][1], float("nan"), 1.0
+    if settling is None:
+        return admissible[0][0], admissible[0][1], float("nan"), 1.0
+    limit = settings.max_settling
+    chosen: tuple[float, np.ndarray, float, float] | None = None
+    for frac, g in admissible:
+        if chosen is not None and chosen[0] >= frac:
+            break  # a repaired candidate already beats every remaining one
+        t = settling(g)
+        if t < limit:
+            return frac, g, t, 1.0  # the best remaining candidate settles as it is
+        lo_d, hi_d = 0.0, min(settings.settling_k4_decades, log10_k4_max - np.log10(g[4]))
+        if hi_d <= 0.0:
+            continue
+
+        def with_k4(dec: float, g: np.ndarray = g) -> np.ndarray:
+            out = np.array(g, float)
+            out[4] *= 10.0**dec
+            return out
+
+        t_hi = settling(with_k4(hi_d))
+        if not t_hi < limit:
+            LOG.info("settling repair: k4 x 10^%.2f still %.2f s; candidate dropped",
+                     hi_d, t_hi)
+            continue
+        while hi_d - lo_d > settings.settling_k4_tol:
+            mid = 0.5 * (lo_d + hi_d)
+            t_mid = settling(with_k4(mid))
+            if t_mid < limit:
+                hi_d, t_hi = mid, t_mid
+            else:
+                lo_d = mid
+        g_rep = with_k4(hi_d)
+        if not pole_ok(g_rep):
+            continue
+        f_rep = region.fraction(g_rep)
+        LOG.info("settling repair: RS %.4f -> %.4f with k4 x %.3f (settling %.2f s)",
+                 frac, f_rep, 10.0**hi_d, t_hi)
+        if chosen is None or f_rep > chosen[0]:
+            chosen = (f_rep, g_rep, t_hi, 10.0**hi_d)
+    if chosen is None:
+        LOG.warning("no candidate settles within %.1f s", limit)
+        return -2.0, cands[0][1], float("nan"), 1.0
+    return chosen
+
+
+def projected_gradient_norm(grad: np.ndarray, w: np.ndarray, lo: np.ndarray,
+                            hi: np.ndarray, tol: float = 1e-9) -> float:
+    """First-order optimality of ``max f`` on the box: infinity norm of the gradient
+    components that could still increase ``f`` (those pushing into an active bound
+    are dropped)."""
+    g = np.array(grad, float)
+    g[(w <= lo + tol) & (g < 0)] = 0.0
+    g[(w >= hi - tol) & (g > 0)] = 0.0
+    return float(np.max(np.abs(g))) if g.size else 0.0
 
 
 def _solver_options(settings: SearchSettings, callback: ca.Callback) -> dict:
     base = {"iteration_callback": callback, "print_time": False}
     if settings.solver == "ipopt":
         base.update({"ipopt.max_iter": settings.max_iter, "ipopt.print_level": 0,
-                     "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-6,
+                     "ipopt.hessian_approximation": "limited-memory",
+                     "ipopt.tol": settings.tol_du,
                      "ipopt.sb": "yes"})
         return base
     base.update({"max_iter": settings.max_iter, "qpsol": "qrqp",
                  "qpsol_options": {"print_iter": False, "print_header": False,
                                    "error_on_fail": False},
                  "hessian_approximation": "limited-memory", "print_header": False,
-                 "print_iteration": False, "print_status": False, "tol_du": 1e-6,
-                 "tol_pr": 1e-9, "error_on_fail": False})
+                 "print_iteration": False, "print_status": False,
+                 "tol_du": settings.tol_du, "tol_pr": 1e-9,
+                 "min_step_size": settings.tol_step, "error_on_fail": False})
     return base
 
 

@@ -19,6 +19,21 @@ MEMBER_MODES = ("bounds", "corners")
 SOLVERS = ("sqpmethod", "ipopt")
 """NLP solvers of the gain search (Eq. 15)."""
 
+COORDINATES = ("normalised", "physical")
+"""Coordinates of the error in V = e'Pe (see :class:`DesignSettings`)."""
+
+DECAY_MODES = ("absolute", "relative", "inner")
+"""Reading of the rate d of Eq. 14: V_dot <= -d, <= -d V or <= -d eps1^2."""
+
+PLACEMENTS = ("box", "boundary")
+"""Error samples of D(eps1, eps2): a grid of the error box, or its two ellipses."""
+
+MEMBER_EVALUATIONS = ("worst_case", "per_member")
+"""RS over the uncertainty set: for all members at once, or per member (averaged)."""
+
+ESTIMATE_RANGES = ("positive", "model")
+"""Admissible estimates z_hat = z - e of the RS test (see :class:`DesignSettings`)."""
+
 NAMED_STARTS = ("paper", "unit")
 """Named start points of the gain search: Eq. 22 gains and ``p1 = k1..k4 = 1``."""
 
@@ -52,6 +67,9 @@ class GridSettings:
         default=(0.0,), metadata={"unit": "rad/s", "doc": "steer rates (cancel in the error "
                                   "dynamics of Eq. 21; kept for completeness)",
                                   "ge": -5.0, "le": 5.0, "min_items": 1})
+    exclude_zero_slip: bool = field(default=False, metadata={
+        "doc": "leave the line alpha_f = 0 out of the RS measure (mu is unobservable "
+               "there by construction: no force, no aligning moment)"})
 
     @property
     def size(self) -> int:
@@ -64,15 +82,20 @@ class GridSettings:
 class AnnulusSettings:
     """Error samples of ``D(eps1, eps2) = {eps1^2 < e'Pe < eps2^2}`` (Eq. 14).
 
-    A uniform grid of the paper's error box ``|e1| <= alpha_f,sl(mu_max)``,
-    ``|e2| <= mu_max`` (Sec. 2.2.2); a sample belongs to D for the gains at hand iff
-    its ``e'Pe`` lies in the annulus.  The grid does not move with ``p1``.
+    ``placement: box`` -- a uniform ``n_e1 x n_e2`` grid of the paper's error box
+    ``|e1| <= alpha_f,sl(mu_max)``, ``|e2| <= mu_max`` (Sec. 2.2.2); a sample belongs to
+    D for the gains at hand iff its ``e'Pe`` lies in the annulus (the grid does not
+    move with ``p1``).  ``placement: boundary`` -- ``n_e1 n_e2 / 2`` polar angles on
+    each of the two ellipses ``e'Pe = eps1^2`` and ``eps2^2`` (inset by 1e-3), the
+    samples outside the error box dropped.
     """
 
     n_e1: int = _num("-", "samples of e1 on [-alpha_f,sl, alpha_f,sl]", ge=2, le=201)
     n_e2: int = _num("-", "samples of e2 on [-mu_max, mu_max]", ge=2, le=201)
     band: float = _opt(0.02, "-", "width of the smooth annulus edges of the surrogate, "
                        "in units of e'Pe / eps_max^2", gt=0.0, lt=1.0)
+    placement: str = field(default="box", metadata={
+        "doc": "where the error samples lie", "choices": PLACEMENTS})
 
 
 @dataclass(frozen=True)
@@ -98,6 +121,10 @@ class UncertaintySettings:
         "min_items": 2, "max_items": 2})
     members: str = field(default="bounds", metadata={
         "doc": "enumeration of the set", "choices": MEMBER_MODES})
+    evaluation: str = field(default="worst_case", metadata={
+        "doc": "worst_case: a point is in RS iff Eq. 14 holds for every member at once; "
+               "per_member: RS of each member, the indicator is the share of members",
+        "choices": MEMBER_EVALUATIONS})
 
     def cross_field_problems(self) -> list[tuple[str, str]]:
         """``(key, message)`` for every band whose low end exceeds its high end."""
@@ -116,6 +143,10 @@ class SearchSettings:
     solver: str = field(default="sqpmethod", metadata={"doc": "NLP solver",
                                                        "choices": SOLVERS})
     max_iter: int = _opt(30, "-", "iterations per start", ge=1, le=1000)
+    tol_du: float = _opt(1e-6, "-", "dual (KKT stationarity) tolerance of sqpmethod / "
+                         "IPOPT tol", gt=0.0)
+    tol_step: float = _opt(1e-8, "-", "sqpmethod: stop when the infinity norm of the "
+                           "step in log10 gains is below this (min_step_size)", gt=0.0)
     log10_lower: float = _opt(-11.0, "-", "lower bound of log10 of every gain", ge=-20.0)
     log10_upper: float = _opt(3.0, "-", "upper bound of log10 of every gain", le=10.0)
     p1_log10_range: tuple[float, ...] = field(default=(0.0, 3.0), metadata={
@@ -125,6 +156,19 @@ class SearchSettings:
     max_pole: float = _opt(1000.0, "1/s", "largest |eigenvalue| of A - LC on the grid an "
                            "iterate may have to be selected (stiffness: integration at "
                            "1 kHz with RK4 needs < 2800)", gt=0.0)
+    settling_check: bool = field(default=True, metadata={
+        "doc": "the selected gains must also settle within max_settling in the two "
+               "closed-loop runs of design/simulate.py settling_times"})
+    max_settling: float = _opt(5.0, "s", "settling bound (|mu_hat - mu| < 0.05) of the "
+                               "selected gains: rise 0.5 -> 0.9 and step 0.9 -> 0.4",
+                               gt=0.0)
+    settling_candidates: int = _opt(3, "-", "best pole-admissible iterates per start the "
+                                    "settling check (and repair) is applied to",
+                                    ge=1, le=100)
+    settling_k4_decades: float = _opt(1.0, "-", "largest log10 increase of k4 of the "
+                                      "settling repair", ge=0.0, le=5.0)
+    settling_k4_tol: float = _opt(0.02, "-", "bisection tolerance of the repair in "
+                                  "log10 k4", gt=0.0)
     temperature: float = _opt(1.0, "1/s", "logistic width on the normalised margin", gt=0.0)
     starts: tuple[str, ...] = field(default=("paper", "unit"), metadata={
         "doc": "named starts", "choices": NAMED_STARTS, "min_items": 0})
@@ -141,6 +185,17 @@ class DesignSettings:
     l1_form: str = field(default="plain", metadata={
         "doc": "reading of l1 in Eq. 16 (EQUATIONS.md sec. 4)", "choices": L1_FORMS})
     mu_max: float = _opt(1.0, "-", "upper end of the mu range (paper: 1)", gt=0.0, le=2.0)
+    coordinates: str = field(default="normalised", metadata={
+        "doc": "error coordinates of V: normalised e~ = e / e_max, e_max = (alpha_f,sl, "
+               "mu_max), V = e~'Pe~ (dimensionless); physical: V = e'Pe, e in (rad, -)",
+        "choices": COORDINATES})
+    decay: str = field(default="absolute", metadata={
+        "doc": "reading of d in Eq. 14: absolute V_dot <= -d; relative V_dot <= -d V; "
+               "inner V_dot <= -d eps1^2", "choices": DECAY_MODES})
+    estimate_range: str = field(default="positive", metadata={
+        "doc": "admissible estimates: positive mu_hat >= mu_hat_min; model: also "
+               "mu_hat <= mu_max and |alpha_f_hat| <= alpha_f,sl(mu_hat)",
+        "choices": ESTIMATE_RANGES})
     d_factor: float = _opt(0.01, "-", "d = d_factor * ||P||_2 (paper: 0.01)", ge=0.0)
     eps1_factor: float = _opt(0.15, "-", "eps1 = eps1_factor * eps_max (paper: 0.15)", gt=0.0)
     eps2_factor: float = _opt(0.5, "-", "eps2 = eps2_factor * eps_max (paper: 0.5)", gt=0.0)

@@ -173,3 +173,38 @@ def settling_time(t: np.ndarray, value: np.ndarray, target: np.ndarray, tol: flo
     if outside[-1] == err.size - 1:
         return math.inf
     return float(tt[outside[-1] + 1] - t_start)
+
+
+SETTLING_TOL = 0.05
+"""|mu_hat - mu| band [-] of :func:`settling_times` (tests/test_design_simulate.py)."""
+
+
+def settling_times(obs: ObserverFunctions, p: np.ndarray, gains: np.ndarray,
+                   tol: float = SETTLING_TOL) -> dict[str, float]:
+    """Settling times [s] of the two verification runs of the design (noise-free).
+
+    Both at ``vx = 20 m/s`` with a 0.5 Hz sine steer, ``alpha_f`` error 2 deg at
+    ``t = 0`` (the runs of tests/test_design_simulate.py):
+
+    * ``rise_05_09``: true ``mu = 0.9``, ``mu_hat(0) = 0.5``, amplitude 0.08 rad, 8 s;
+    * ``step_09_04``: ``mu = 0.9`` until ``t = 10 s`` (a zero crossing of the steer),
+      then 0.4, amplitude 0.06 rad, 16 s; measured from the step.
+
+    ``inf`` if the band is not held to the end of the run; a diverging simulation
+    counts as ``inf``.
+    """
+    out: dict[str, float] = {}
+    dt = 1e-3
+    try:
+        r = simulate_observer(obs, p, gains, mu=0.9, duration=8.0, steer_amplitude=0.08)
+        out["rise_05_09"] = settling_time(r.t, r.mu_hat, r.mu, tol)
+    except FrictionlabFailure:
+        out["rise_05_09"] = math.inf
+    t = dt * np.arange(int(16.0 / dt))
+    try:
+        r = simulate_observer(obs, p, gains, mu=np.where(t < 10.0, 0.9, 0.4), duration=16.0,
+                              steer_amplitude=0.06, dt=dt)
+        out["step_09_04"] = settling_time(r.t, r.mu_hat, r.mu, tol, t_start=10.0)
+    except FrictionlabFailure:
+        out["step_09_04"] = math.inf
+    return out

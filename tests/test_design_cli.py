@@ -15,6 +15,7 @@ def _tiny_config(tmp_path):
     data["grid"] = TINY
     data["validation_grid"] = dict(TINY, n_alpha_f=7)
     data["annulus"] = {"n_e1": 5, "n_e2": 5}
+    data["search"]["starts"] = ["paper", "unit"]
     data["validation_annulus"] = {"n_e1": 5, "n_e2": 5}
     data["search"]["max_iter"] = 2
     path = tmp_path / "tiny.yaml"
@@ -28,7 +29,11 @@ def test_design_command_writes_gains(tmp_path, capsys):
                  str(_tiny_config(tmp_path)), "--out", str(out), "--plot", str(tmp_path)])
     assert code == 0
     g = load_gains(out)
-    assert set(g.metrics) == {"rs_fraction", "rs_fraction_paper_gains", "rs_fraction_unit_gains"}
+    assert {"rs_fraction", "rs_fraction_paper_gains", "rs_fraction_unit_gains",
+            "activation_alpha_bar_min", "activation_alpha_bar_max"} <= set(g.metrics)
+    lo, hi = g.metrics["activation_alpha_bar_min"], g.metrics["activation_alpha_bar_max"]
+    assert lo != lo or 0.0 <= lo <= hi <= 1.0  # nan when no |alpha_f| value is >= 50 %
+    assert g.design["search"]["paper"]["iterations"] >= 1
     assert g.l1_form == "plain" and g.design["d_factor"] == 0.01
     assert "RS fraction" in capsys.readouterr().out
     assert (tmp_path / "fig7_alpha_plane.png").is_file()

@@ -31,6 +31,37 @@ def tiny():
 def test_default_config_loads():
     s = load_dataclass(resolve_config("default", "design"), DesignSettings)
     assert (s.d_factor, s.eps1_factor, s.eps2_factor) == (0.01, 0.15, 0.5)
+    assert (s.coordinates, s.decay, s.estimate_range) == ("normalised", "absolute", "model")
+    lit = load_dataclass(resolve_config("paper_literal", "design"), DesignSettings)
+    assert (lit.coordinates, lit.estimate_range) == ("physical", "positive")
+
+
+@pytest.mark.parametrize("reading", [
+    {"coordinates": "physical", "estimate_range": "positive"},
+    {"decay": "relative", "placement": "boundary", "evaluation": "per_member"}])
+def test_vectorised_margin_equals_loop_other_readings(tiny, reading):
+    ann = dataclasses.replace(tiny.annulus, placement=reading.pop("placement", "box"))
+    unc = dataclasses.replace(tiny.uncertainty,
+                              evaluation=reading.pop("evaluation", "worst_case"))
+    s = dataclasses.replace(tiny, annulus=ann, uncertainty=unc, **reading)
+    veh = load_vehicle()
+    p = parameter_vector(veh)
+    obs = build_observer("plain")
+    region = RegionEvaluator.build(obs, veh, s, s.grid, s.annulus, p)
+    mm = region.member_margins(PAPER)
+    one = sample_margin_function(obs, region.reading)
+    for j in (3, 17):
+        for q in range(region.members.shape[1]):
+            vals = [float(one(region.points.z[:, j], region.points.u[:, j],
+                              region.samples[:, k], p, PAPER, region.members[:, q],
+                              region.c)[0])
+                    for k in range(region.samples.shape[1])
+                    if float(one(region.points.z[:, j], region.points.u[:, j],
+                                 region.samples[:, k], p, PAPER, region.members[:, q],
+                                 region.c)[1])]
+            if vals:
+                # tolerance: same arithmetic in another order, relative 1e-9
+                assert mm[j, q] == pytest.approx(min(vals), rel=1e-9, abs=1e-9)
 
 
 def test_bad_config_values_are_rejected(tmp_path):
@@ -50,7 +81,7 @@ def test_vectorised_margin_equals_per_sample_loop(tiny):
     obs = build_observer("plain")
     region = RegionEvaluator.build(obs, veh, tiny, tiny.grid, tiny.annulus, p)
     min_margin, _, n_valid = region.evaluate(PAPER)
-    one = sample_margin_function(obs)
+    one = sample_margin_function(obs, region.reading)
     for j in (0, 7, 31, region.points.size - 1):
         vals = []
         for k in range(region.samples.shape[1]):
@@ -76,3 +107,14 @@ def test_unit_gains_give_q_positive_on_most_of_the_grid(tiny):
           for f in ("plain", "ratio", "split", "product")}
     assert fr["plain"] > 0.85 and fr["ratio"] > 0.85 and fr["split"] > 0.85
     assert fr["product"] < 0.3
+
+
+def test_activation_box_interpolates_the_50_percent_crossings():
+    from frictionlab.design.pipeline import activation_box
+
+    levels = np.linspace(0.0, 1.0, 11)
+    prof = np.array([0.1, 0.3, 0.6, 0.8, 0.9, 0.7, 0.4, 0.2, 0.1, 0.0, 0.0])
+    lo, hi = activation_box(levels, prof)
+    # 0.5 is crossed between 0.1 (0.3) and 0.2 (0.6), and between 0.5 (0.7) and 0.6 (0.4)
+    assert lo == pytest.approx(0.1 + 0.1 * 2 / 3) and hi == pytest.approx(0.5 + 0.1 * 2 / 3)
+    assert np.isnan(activation_box(levels, np.zeros(11))[0])

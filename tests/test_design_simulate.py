@@ -15,8 +15,8 @@ from frictionlab.design.observer import build_observer
 from frictionlab.design.simulate import settling_time, simulate_observer
 from frictionlab.models.functions import parameter_vector
 
-DESIGNED = np.array([1.0, 2.13225272050838e-09, 2.8029796261916705e-06,
-                     1.3522033919356887e-07, 0.0008529716375639477])
+DESIGNED = np.array([30.838554820473117, 5.33585168413736e-09, 4.451792731826915e-06,
+                     1.0448767250378753e-07, 0.0007101799125376929])
 PAPER = np.array([52.4, 2.5e-9, 2.8e-6, 1.8e-8, 1.9e-4])
 STEER = {0.9: 0.08, 0.4: 0.06}  # rad: peak a_y 5.1 and 3.2 m/s^2 (0.57 g, 0.8 g)
 TOL = 0.05  # |mu_hat - mu| band
