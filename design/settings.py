@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from frictionlab.models.parameters import L1_FORMS
+from frictionlab.models.parameters import quantity as _num
 
 MEMBER_MODES = ("bounds", "corners")
 """How the uncertainty set is enumerated (see :class:`UncertaintySettings`)."""
@@ -38,8 +39,6 @@ NAMED_STARTS = ("paper", "unit")
 """Named start points of the gain search: Eq. 22 gains and ``p1 = k1..k4 = 1``."""
 
 
-def _num(unit: str, doc: str, **bounds: float) -> Any:
-    return field(metadata={"unit": unit, "doc": doc, **bounds})
 
 
 def _opt(default: Any, unit: str, doc: str, **bounds: float) -> Any:

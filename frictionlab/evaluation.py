@@ -88,6 +88,21 @@ def evaluate_patches(t: Sequence[float], mu_hat: Sequence[float],
     return out
 
 
+def penalised_delays(patches: Sequence[PatchMetrics]) -> tuple[list[float], int]:
+    """Delays of the surface changes [s], a change never tracked counting with its patch
+    duration; and the number of such changes."""
+    delays, untracked = [], 0
+    for p in patches:
+        if p.delay is None:
+            continue
+        if np.isfinite(p.delay):
+            delays.append(p.delay)
+        else:
+            untracked += 1
+            delays.append(p.t_end - p.t_start)
+    return delays, untracked
+
+
 def mode_occupancy(modes: Sequence[str], names: Sequence[str]) -> dict[str, float]:
     """Fraction of samples spent in each mode."""
     modes = np.asarray(modes)
@@ -158,15 +173,7 @@ def evaluate(t, mu_hat, modes: Sequence[str], log: Mapping[str, np.ndarray], a: 
         raise ValueError("the estimate and the log have different time bases")
     patches = evaluate_patches(t, mu_hat, log["mu_ref"])
     sse = float(np.mean([p.steady_state_error for p in patches])) if patches else float("nan")
-    delays, untracked = [], 0
-    for p in patches:
-        if p.delay is None:
-            continue
-        if np.isfinite(p.delay):
-            delays.append(p.delay)
-        else:
-            untracked += 1
-            delays.append(p.t_end - p.t_start)
+    delays, untracked = penalised_delays(patches)
     modes = list(modes)
     occ = mode_occupancy(modes, mode_names or sorted(set(modes)))
     valid = float(np.mean([m != "open_loop" for m in modes])) if modes else 0.0

@@ -24,7 +24,7 @@ from frictionlab import __version__
 from frictionlab.config import load_dataclass, resolve_config, save_yaml
 from frictionlab.errors import UserInputError
 from frictionlab.estimates import write_estimate
-from frictionlab.evaluation import Evaluation, evaluate
+from frictionlab.evaluation import Evaluation, evaluate, penalised_delays
 from frictionlab.logs import Log, write_log
 from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
 from frictionlab.run_settings import RunSettings
@@ -279,14 +279,9 @@ def _summarise(evaluations: dict[tuple[str, str], Evaluation], settings: RunSett
             if m != method:
                 continue
             errs += [p.steady_state_error for p in ev.patches]
-            for p in ev.patches:
-                if p.delay is None:
-                    continue
-                if np.isfinite(p.delay):
-                    delays.append(p.delay)
-                else:
-                    untracked += 1
-                    delays.append(p.t_end - p.t_start)
+            d, u = penalised_delays(ev.patches)
+            delays += d
+            untracked += u
         out[method] = {"mean_steady_state_error": float(np.mean(errs)) if errs else float("nan"),
                        "max_steady_state_error": float(np.max(errs)) if errs else float("nan"),
                        "mean_delay": float(np.mean(delays)) if delays else 0.0,

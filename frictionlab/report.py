@@ -189,12 +189,23 @@ def _verdicts(result, methods):
     s = result.summary
     if {"integrated", "lateral", "longitudinal"} <= set(s):
         i, la, lo = s["integrated"], s["lateral"], s["longitudinal"]
-        beats = all(i["mean_steady_state_error"] <= x["mean_steady_state_error"]
-                    and i["mean_delay"] <= x["mean_delay"] for x in (la, lo))
+        worse = [n for n, x in (("lateral-only", la), ("longitudinal-only", lo))
+                 if i["mean_steady_state_error"] > x["mean_steady_state_error"]
+                 or i["mean_delay"] > x["mean_delay"]]
+        strictly = [n for n, x in (("lateral-only", la), ("longitudinal-only", lo))
+                    if i["mean_steady_state_error"] < x["mean_steady_state_error"]
+                    and i["mean_delay"] < x["mean_delay"]]
+        if worse:
+            verdict = f"the integrated estimator is NOT better than {' and '.join(worse)}."
+        elif len(strictly) == 2:
+            verdict = "the integrated estimator is better on both."
+        else:
+            verdict = ("the integrated estimator is no worse on either and better on at least "
+                       "one; a tie: " + ", ".join(n for n in ("lateral-only", "longitudinal-only")
+                                                if n not in strictly) + " has the same mean "
+                       "delay (the same surface changes go untracked).")
         b.append(("p", "Integrated vs single-excitation estimators (mean steady-state error and "
-                       "mean delay over all maneuvers): "
-                       + ("the integrated estimator is better on both." if beats else
-                          "the integrated estimator is NOT better on both (see the table).")))
+                       "mean delay over all maneuvers): " + verdict))
     lines = []
     for name in TARGET_SCENARIOS:
         ev = result.evaluations.get(("integrated", name))

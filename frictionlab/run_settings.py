@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
-
-def _num(unit: str, doc: str, **bounds: float) -> Any:
-    return field(metadata={"unit": unit, "doc": doc, **bounds})
+from frictionlab.models.parameters import quantity as _num
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,13 @@ GRAVITY = 9.81
 """Standard gravity [m/s^2] used by every model."""
 
 
-def _num(unit: str, doc: str, **bounds: float) -> Any:
+def quantity(unit: str, doc: str, **bounds: float) -> Any:
+    """A dataclass field of a physical quantity: its unit, meaning and bounds as metadata
+    (validated by :func:`frictionlab.config.load_dataclass`)."""
     return field(metadata={"unit": unit, "doc": doc, **bounds})
+
+
+_num = quantity
 
 
 @dataclass(frozen=True)

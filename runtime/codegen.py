@@ -42,7 +42,9 @@ log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = 1
 PREFIX = "frictionlab_estimator"
-CFLAGS = ("-O3", "-fPIC", "-shared", "-std=c99")
+CFLAGS = ("-O3", "-fPIC", "-fno-semantic-interposition", "-shared", "-std=c99")
+"""-fno-semantic-interposition: with -fPIC alone GCC may not inline or optimise calls
+between the exported functions (measured 1.7 vs 1.1 us per step, bench/runtime.py)."""
 CASADI_INT = "long long int"
 CASADI_REAL = "double"
 

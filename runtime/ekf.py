@@ -55,9 +55,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -66,6 +65,7 @@ from frictionlab.errors import UserInputError
 from frictionlab.models.brush import slip_angle_at_saturation
 from frictionlab.models.casadi_ops import clip
 from frictionlab.models.parameters import VehicleParameters
+from frictionlab.models.parameters import quantity as _num
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
@@ -87,8 +87,6 @@ __all__ = ["EKFEstimator", "EKFSettings", "EKFStep", "build_ekf_step", "ekf_subs
            "load_ekf_settings", "memory_names"]
 
 
-def _num(unit: str, doc: str, **bounds: float) -> Any:
-    return field(metadata={"unit": unit, "doc": doc, **bounds})
 
 
 @dataclass(frozen=True)

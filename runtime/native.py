@@ -67,9 +67,10 @@ class NativeEstimator:
         fns = manifest["functions"]
         self._dims = self._bind(fns["dims"], None, [_LL_P])
         self._init = self._bind(fns["init"], None, [_DOUBLE_P])
-        self._step1 = self._bind(fns["step1"], ctypes.c_int,
-                                 [_DOUBLE_P, _DOUBLE_P, _DOUBLE_P, ctypes.c_double, _DOUBLE_P,
-                                  _DOUBLE_P])
+        # void* + integer addresses: the cheapest argument conversion ctypes offers
+        # (POINTER(c_double) arguments cost about 0.6 us each per call)
+        vp = ctypes.c_void_p
+        self._step1 = self._bind(fns["step1"], ctypes.c_int, [vp, vp, vp, ctypes.c_double, vp, vp])
         self._run = self._bind(fns["run"], ctypes.c_int,
                                [ctypes.c_longlong, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
                                 _DOUBLE_P])
@@ -86,9 +87,10 @@ class NativeEstimator:
         self._out1 = np.zeros(self.n_out)
         self._meas1 = np.zeros(self.n_meas)
         self._flags1 = np.zeros(self.n_flags)
-        self._p_out1, self._p_meas1, self._p_flags1 = (_ptr(self._out1), _ptr(self._meas1),
-                                                       _ptr(self._flags1))
-        self._mem_ptr: tuple[int, object] | None = None
+        self._p_out1, self._p_meas1, self._p_flags1 = (self._out1.ctypes.data,
+                                                       self._meas1.ctypes.data,
+                                                       self._flags1.ctypes.data)
+        self._mem_ptr: tuple[int, int, np.ndarray] | None = None
 
     def _bind(self, name: str, restype, argtypes):
         try:
@@ -116,20 +118,22 @@ class NativeEstimator:
 
     def step(self, mem: np.ndarray, meas: np.ndarray, flags: np.ndarray, dt: float) -> np.ndarray:
         """One sample: updates ``mem`` in place, returns the output vector (a view, copy it)."""
-        if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64 and mem.flags.c_contiguous
-                and mem.shape == (self.n_mem,)):
-            raise UserInputError(f"mem: need a C-contiguous float64 array of shape ({self.n_mem},)")
-        if np.shape(meas) != (self.n_meas,) or np.shape(flags) != (self.n_flags,):
-            raise UserInputError(f"meas/flags: shapes {np.shape(meas)}, {np.shape(flags)}, "
-                                 f"expected ({self.n_meas},), ({self.n_flags},)")
-        for name, a in (("meas", meas), ("flags", flags)):
-            if np.asarray(a).dtype.kind not in "biuf":
-                raise UserInputError(f"{name}: dtype {np.asarray(a).dtype} is not real numeric")
+        cached = self._mem_ptr
+        if cached is None or cached[2] is not mem:
+            if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64
+                    and mem.flags.c_contiguous and mem.shape == (self.n_mem,)):
+                raise UserInputError(
+                    f"mem: need a C-contiguous float64 array of shape ({self.n_mem},)")
+            cached = self._mem_ptr = (mem.ctypes.data, mem.ctypes.data, mem)
+        for name, a, n in (("meas", meas, self.n_meas), ("flags", flags, self.n_flags)):
+            if not isinstance(a, np.ndarray):
+                a = np.asarray(a)
+            if a.shape != (n,):
+                raise UserInputError(f"{name}: shape {a.shape}, expected ({n},)")
+            if a.dtype.kind not in "biuf":  # no complex, text or objects: never cast silently
+                raise UserInputError(f"{name}: dtype {a.dtype} is not real numeric")
         self._meas1[:] = meas
         self._flags1[:] = flags
-        cached = self._mem_ptr
-        if cached is None or cached[0] != mem.ctypes.data:
-            cached = self._mem_ptr = (mem.ctypes.data, _ptr(mem), mem)
         p_mem = cached[1]
         if self._step1(p_mem, self._p_meas1, self._p_flags1, float(dt), p_mem,
                        self._p_out1) != 0:
