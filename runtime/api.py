@@ -112,6 +112,40 @@ def _fill_held(values: np.ndarray, hold: np.ndarray) -> np.ndarray:
     return filled
 
 
+def run_inputs(log: Mapping[str, np.ndarray], quality, method: str, rate: float):
+    """``(t, meas, flags, dt)`` of a whole log for a step Function (see :meth:`Estimator.run`).
+
+    ``quality.hold`` sets the ``hold`` flag (held samples may be NaN: they are replaced by
+    the last valid value); ``quality.reset`` sets ``reset`` and the nominal interval
+    ``1 / rate`` [s] for that sample, so the gap before it is not integrated over.
+    """
+    n = len(log["t"])
+    hold = reset = None
+    if quality is not None:
+        hold = np.asarray(quality.hold, dtype=bool)
+        reset = np.asarray(quality.reset, dtype=bool)
+        if hold.shape != (n,) or reset.shape != (n,):
+            raise UserInputError(f"quality flags of shape {hold.shape}/{reset.shape} for "
+                                 f"a log of {n} samples")
+        log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
+               for k, v in log.items()}
+    meas, has_w, has_dd = measurement_matrix(log)
+    t = np.asarray(log["t"], dtype=float)
+    dt = sample_intervals(t, 1.0 / rate)
+    flags = np.tile(method_flags(method, has_w, has_dd), (len(t), 1))
+    if hold is not None:
+        flags[:, FLAG_NAMES.index("hold")] = hold
+        flags[:, FLAG_NAMES.index("reset")] = reset & ~hold
+        dt = np.where(reset, 1.0 / rate, dt)
+    return t, meas, flags, dt
+
+
+def estimate_result(t: np.ndarray, out: np.ndarray) -> EstimateResult:
+    """An :class:`EstimateResult` from the ``(n, 4)`` output rows of a step Function."""
+    return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
+                          out[:, 3].copy())
+
+
 def sample_intervals(t: np.ndarray, nominal: float) -> np.ndarray:
     """``dt`` per sample [s]: the first is the nominal interval."""
     t = np.asarray(t, dtype=float)
@@ -209,27 +243,8 @@ class Estimator:
             interval by the nominal one (the gap before it is not integrated over).
             None: every sample valid (the behaviour without flags).
         """
-        n = len(log["t"])
-        hold = reset = None
-        if quality is not None:
-            hold = np.asarray(quality.hold, dtype=bool)
-            reset = np.asarray(quality.reset, dtype=bool)
-            if hold.shape != (n,) or reset.shape != (n,):
-                raise UserInputError(f"quality flags of shape {hold.shape}/{reset.shape} for "
-                                     f"a log of {n} samples")
-            log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
-                   for k, v in log.items()}
-        meas, has_w, has_dd = measurement_matrix(log)
-        t = np.asarray(log["t"], dtype=float)
-        dt = sample_intervals(t, 1.0 / self.settings.rate)
-        flags = np.tile(method_flags(self.method, has_w, has_dd), (len(t), 1))
-        if hold is not None:
-            flags[:, FLAG_NAMES.index("hold")] = hold
-            flags[:, FLAG_NAMES.index("reset")] = reset & ~hold
-            dt = np.where(reset, 1.0 / self.settings.rate, dt)
-        out = self.run_arrays(meas, flags, dt)
-        return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
-                              out[:, 3].copy())
+        t, meas, flags, dt = run_inputs(log, quality, self.method, self.settings.rate)
+        return estimate_result(t, self.run_arrays(meas, flags, dt))
 
     def close(self) -> None:
         """Release the native library."""

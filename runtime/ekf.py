@@ -322,18 +322,6 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     return EKFStep(fn, names, init, n_sub, dt_max, model)
 
 
-def _fill_held(values: np.ndarray, hold: np.ndarray) -> np.ndarray:
-    """Non-finite values at held samples replaced by the last finite one (else 0)."""
-    bad = hold & ~np.isfinite(values)
-    if not bad.any():
-        return values
-    idx = np.where(~bad, np.arange(len(values)), 0)
-    np.maximum.accumulate(idx, out=idx)
-    filled = values[idx]
-    filled[~np.isfinite(filled) & hold] = 0.0
-    return filled
-
-
 class EKFEstimator:
     """The EKF baseline behind the :class:`frictionlab.runtime.api.Estimator` interface.
 
@@ -440,34 +428,10 @@ class EKFEstimator:
         -------
         frictionlab.runtime.api.EstimateResult
         """
-        from frictionlab.runtime.api import (
-            EstimateResult,
-            measurement_matrix,
-            method_flags,
-            sample_intervals,
-        )
+        from frictionlab.runtime.api import estimate_result, run_inputs
 
-        n = len(log["t"])
-        hold = reset = None
-        if quality is not None:
-            hold = np.asarray(quality.hold, dtype=bool)
-            reset = np.asarray(quality.reset, dtype=bool)
-            if hold.shape != (n,) or reset.shape != (n,):
-                raise UserInputError(f"quality flags of shape {hold.shape}/{reset.shape} for "
-                                     f"a log of {n} samples")
-            log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
-                   for k, v in log.items()}
-        meas, has_w, has_dd = measurement_matrix(log)
-        t = np.asarray(log["t"], dtype=float)
-        dt = sample_intervals(t, 1.0 / self.settings.rate)
-        flags = np.tile(method_flags("ekf", has_w, has_dd), (len(t), 1))
-        if hold is not None:
-            flags[:, FLAG_NAMES.index("hold")] = hold
-            flags[:, FLAG_NAMES.index("reset")] = reset & ~hold
-            dt = np.where(reset, 1.0 / self.settings.rate, dt)
-        out = self.run_arrays(meas, flags, dt)
-        return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
-                              out[:, 3].copy())
+        t, meas, flags, dt = run_inputs(log, quality, "ekf", self.settings.rate)
+        return estimate_result(t, self.run_arrays(meas, flags, dt))
 
     def close(self) -> None:
         """Nothing to release (the casadi backend holds no native handle)."""

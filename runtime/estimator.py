@@ -39,7 +39,8 @@ from frictionlab.models.casadi_ops import clip, safe_speed, smooth_sign
 from frictionlab.models.longitudinal import large_slip_regression, small_slip_regression
 from frictionlab.models.parameters import ModelParameters, ObserverGains, VehicleParameters
 from frictionlab.models.steering import COULOMB_WIDTH
-from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
+from frictionlab.runtime.lateral_model import lateral_model
+from frictionlab.runtime.layout import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import (
     ALIGNING_PEAK,
     LATERAL,
@@ -47,28 +48,8 @@ from frictionlab.runtime.modes import (
     LONG_SMALL_SLIP,
     OPEN_LOOP,
 )
+from frictionlab.runtime.preprocess import clipped_inputs, wheel_inputs
 from frictionlab.runtime.settings import EstimatorSettings
-
-MEAS_NAMES = ("vx", "ax", "ay", "r", "delta", "tau_s", "tau_m", "omega_fl", "omega_fr",
-              "omega_rl", "omega_rr", "delta_dot", "grade")
-"""Order of the measurement vector (canonical log columns, SI units)."""
-
-FLAG_NAMES = ("enable_lateral", "enable_aligning_peak", "enable_long_small_slip",
-              "enable_long_large_slip", "has_wheel_speeds", "has_delta_dot", "reset", "hold")
-"""Order of the flag vector (each 0 or 1).  ``reset`` restarts the filters from the
-present sample (after a time gap) keeping mu_hat; ``hold`` freezes every estimate for
-this sample and reports ``open_loop`` (a sample the caller knows to be invalid)."""
-
-OUT_NAMES = ("mu_hat", "alpha_f_hat", "mode", "mu_lower")
-"""Order of the output vector."""
-
-MEAS_BOUNDS = {
-    "vx": (-5.0, 100.0), "ax": (-40.0, 40.0), "ay": (-40.0, 40.0), "r": (-3.0, 3.0),
-    "delta": (-1.0, 1.0), "tau_s": (-5000.0, 5000.0), "tau_m": (-5000.0, 5000.0),
-    "omega_fl": (-50.0, 600.0), "omega_fr": (-50.0, 600.0), "omega_rl": (-50.0, 600.0),
-    "omega_rr": (-50.0, 600.0), "delta_dot": (-10.0, 10.0), "grade": (-0.5, 0.5)}
-"""Inputs are clipped to these ranges inside the step (the log validator's ranges), so
-that any finite input gives a finite, in-range estimate."""
 
 _CONT = ("alpha_f", "mu", "d1", "d2", "e1", "e2", "t1", "t2", "r1", "r2", "y1", "y2",
          "tau_lp", "kappa_lp")
@@ -154,8 +135,7 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     meas = ca.SX.sym("meas", len(MEAS_NAMES))
     flags = ca.SX.sym("flags", len(FLAG_NAMES))
     dt = ca.SX.sym("dt")
-    m_ = {n: clip(meas[i], *MEAS_BOUNDS[n]) for i, n in enumerate(MEAS_NAMES)}
-    f_ = {n: flags[i] > 0.5 for i, n in enumerate(FLAG_NAMES)}
+    m_, f_ = clipped_inputs(meas, flags)
     M = {n: mem[i] for n, i in idx.items()}  # noqa: N806
     mp = ModelParameters.from_vehicle(veh)
     smap_K = [p.K for p in veh.longitudinal.stiffness_map]  # noqa: N806
@@ -168,27 +148,8 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     valid = ca.logic_and(vx > cfg.min_speed, ca.logic_not(f_["hold"]))
 
     # ---- slip ratios and loads --------------------------------------------------
-    R, w = veh.wheel_radius, veh.track  # noqa: N806
-    driven = {"rear": (2, 3), "front": (0, 1), "all": (0, 1, 2, 3)}[veh.drive]
-    omegas = [m_[f"omega_{wh}"] for wh in ("fl", "fr", "rl", "rr")]
-    if cfg.speed_reference == "undriven_wheels" and veh.drive != "all":
-        undriven = tuple(i for i in range(4) if i not in driven)
-        v_ref = 0.5 * (omegas[undriven[0]] + omegas[undriven[1]]) * R
-        if undriven == (0, 1):
-            v_ref = v_ref / ca.fmax(ca.cos(delta), 0.5)
-    else:
-        v_ref = vx
-    v_wheel = [v_ref - r * w / 2, v_ref + r * w / 2, v_ref - r * w / 2, v_ref + r * w / 2]
-    kappas = []
-    for i in range(4):
-        if i in driven or cfg.speed_reference == "vx" or veh.drive == "all":
-            k_i = (omegas[i] * R - v_wheel[i]) / safe_speed(v_wheel[i], 1.0)
-            kappas.append(ca.if_else(f_["has_wheel_speeds"], clip(k_i, -0.99, 5.0), 0.0))
-        else:
-            kappas.append(0.0 * vx)  # the reference wheels roll free by construction
-    kappa_driven = sum(kappas[i] for i in driven) / len(driven)
-    loads = wheel_loads(veh, ax, ay, cfg.load_transfer)
-    wheels = WheelInputs(tuple(kappas), loads)
+    wheels, kappa_driven = wheel_inputs(veh, cfg, m_, f_["has_wheel_speeds"])
+    kappas = wheels.kappa
 
     # ---- gains (Eq. 16) and observer model at the estimate ----------------------
     x_s, th_s = ca.SX.sym("x"), ca.SX.sym("th")
@@ -400,3 +361,7 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     return StepFunction(fn, mem_names, init, n_sub)
 
 
+
+
+__all__ = ["FLAG_NAMES", "MEAS_BOUNDS", "MEAS_NAMES", "OUT_NAMES", "StepFunction", "build_step",
+           "memory_names"]

@@ -25,8 +25,8 @@ import casadi as ca
 from frictionlab.models.casadi_ops import clip, safe_speed, smooth_sign
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.steering import COULOMB_WIDTH
-from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES
 from frictionlab.runtime.lateral_model import WheelInputs, wheel_loads
+from frictionlab.runtime.layout import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES
 from frictionlab.runtime.settings import EstimatorSettings
 
 FILTER_NAMES = ("d1", "d2", "e1", "e2", "t1", "t2", "r1", "r2", "y1", "y2")
