@@ -60,6 +60,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FrictionlabFailure as exc:
         print(f"frictionlab {args.command}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILURE
+    except OSError as exc:  # unwritable output folder, full disk, missing file of a stage
+        print(f"frictionlab {args.command}: failed: {exc.strerror or exc}"
+              + (f": {exc.filename}" if exc.filename else ""), file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         print(f"frictionlab {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -27,6 +27,7 @@ from frictionlab.estimates import write_estimate
 from frictionlab.evaluation import Evaluation, evaluate, penalised_delays
 from frictionlab.logs import Log, write_log
 from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
+from frictionlab.report import write_text_atomic
 from frictionlab.run_settings import RunSettings
 from frictionlab.runtime.modes import MODES
 from frictionlab.simulator.api import simulate
@@ -225,10 +226,10 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
             ev = evaluate(r.t, r.mu_hat, r.mode_names, eval_logs[name], identified.a,
                           r.alpha_f_hat, MODES)
             evaluations[method, name] = ev
-            (out / "metrics" / f"{method}__{name}.json").write_text(
-                json.dumps(ev.as_dict(), indent=2) + "\n")
+            write_text_atomic(out / "metrics" / f"{method}__{name}.json",
+                    json.dumps(ev.as_dict(), indent=2) + "\n")
         summary = _summarise(evaluations, settings)
-        (out / "metrics" / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        write_text_atomic(out / "metrics" / "summary.json", json.dumps(summary, indent=2) + "\n")
         st.message = "; ".join(f"{m}: err {s['mean_steady_state_error']:.3f}, delay "
                                f"{s['mean_delay']:.2f} s" for m, s in summary.items())
 
@@ -249,7 +250,7 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
         "throughput": throughput, "timings_s": dict(timings_final),
         "evaluations": {f"{m}/{s}": ev.as_dict() for (m, s), ev in evaluations.items()},
     }
-    (out / "summary.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    write_text_atomic(out / "summary.json", json.dumps(payload, indent=2, default=float) + "\n")
     return replace(result, timings=timings_final)
 
 

@@ -270,7 +270,7 @@ def _html(blocks) -> str:
     return "\n".join(parts)
 
 
-def _atomic(path: Path, text: str) -> Path:
+def write_text_atomic(path: Path, text: str) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as fh:
@@ -287,5 +287,5 @@ def write_report(result, eval_logs, truths, estimates, settings, idres_plots) ->
     """Write ``report.md`` and ``report.html`` into the run folder."""
     blocks = _blocks(result, eval_logs, truths, estimates, settings, idres_plots)
     out = result.out_dir
-    return [_atomic(out / "report.md", _md(blocks, out)),
-            _atomic(out / "report.html", _html(blocks))]
+    return [write_text_atomic(out / "report.md", _md(blocks, out)),
+            write_text_atomic(out / "report.html", _html(blocks))]

@@ -104,3 +104,19 @@ def test_run_quick_writes_the_run_folder(tmp_path):
     cp = next(p for p in summary["parameters"] if p["name"] == "tire.cp")
     assert abs(cp["estimate"] - cp["truth"]) / cp["truth"] < 0.03
     assert abs(cp["estimate"] - cp["base"]) / cp["base"] > 0.1
+
+
+def test_unwritable_output_is_a_failure_not_a_traceback(tmp_path):
+    target = tmp_path / "ro"
+    target.mkdir()
+    target.chmod(0o500)
+    out = subprocess.run(_exe() + ["simulate", "--scenario", "combined", "--out",
+                                   str(target / "x.csv")],
+                         capture_output=True, text=True, check=False)
+    target.chmod(0o700)
+    if out.returncode == 0:  # running as a user that ignores permissions (root): use /proc
+        out = subprocess.run(_exe() + ["simulate", "--scenario", "combined", "--out",
+                                       "/proc/frictionlab-test.csv"],
+                             capture_output=True, text=True, check=False)
+    assert out.returncode == 1, out.stderr
+    assert "failed" in out.stderr and "Traceback" not in out.stderr
