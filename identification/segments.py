@@ -169,14 +169,18 @@ def detect_segments(lg: Log, veh: VehicleParameters, settings: IdentificationSet
             missing[k] = "the log has no wheel speeds (omega_fl..omega_rr) or no 'ax'"
     else:
         ax = lowpass(np.asarray(lg["ax"]), dt, fs.lowpass_hz, fs.lowpass_order)
-        small = (straight & (kap > 0.0) & (kap < s.small_slip_max) & (ax > s.small_slip_min_ax))
+        # informative small slip: accelerating, or cruising with a clear slip (on ice the
+        # resistances alone hold the driven wheels at about 1 % slip with ax ~ 0)
+        small = (straight & (kap > 0.0) & (kap < s.small_slip_max) & (ax > -0.05)
+                 & ((ax > s.small_slip_min_ax) | (kap > s.small_slip_min_slip)))
         found = _segments(small, t, dt, s.small_slip_min_duration, s.edge_trim, "small_slip",
                           log_index)
         segs += found
         if not found:
             missing["small_slip"] = (
-                f"no straight acceleration with ax > {s.small_slip_min_ax:g} m/s^2 and "
-                f"driven slip below {s.small_slip_max:g} lasting {s.small_slip_min_duration:g} s")
+                f"no straight acceleration with ax > {s.small_slip_min_ax:g} m/s^2 (or driven "
+                f"slip above {s.small_slip_min_slip:g}) and driven slip below "
+                f"{s.small_slip_max:g} lasting {s.small_slip_min_duration:g} s")
         spin = straight & (kap > s.spin_min_slip)
         found = _segments(spin, t, dt, s.spin_min_duration, s.edge_trim, "wheel_spin", log_index)
         segs += found

@@ -49,6 +49,9 @@ class SegmentSettings:
     small_slip_max: float = _num("-", "small-slip acceleration: largest driven slip (Eq. 29)",
                                  gt=0.0, lt=0.3)
     small_slip_min_ax: float = _num("m/s^2", "small-slip acceleration: smallest ax", ge=0.0)
+    small_slip_min_slip: float = _num("-", "small-slip segments: smallest driven slip (cruising "
+                                      "on ice carries ~1 % slip from the resistances alone)",
+                                      ge=0.0)
     small_slip_min_duration: float = _num("s", "small-slip acceleration: shortest segment",
                                           gt=0.0)
     spin_min_slip: float = _num("-", "wheel spin: smallest driven slip (Eq. 31)", gt=0.0)

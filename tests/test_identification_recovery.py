@@ -105,3 +105,11 @@ def test_no_torque_gives_cpl2_and_mu(truth):
 
 def test_snow_stiffness_interval(result):
     _check(result.parameter("longitudinal.K[mu=0.375]"), 5.94e4, 0.05)
+
+
+def test_ice_stiffness_from_cruising_slip():
+    """On ice the resistances alone hold the driven wheels near 1 % slip with ax ~ 0:
+    the slip-based segment criterion still finds small-slip data and K(ice) is recovered."""
+    logs = [truth_log("straight_accel_ice"), truth_log("coast_down")]
+    res = identify(logs, load_vehicle(BASE), settings_for_truth(), only="longitudinal")
+    _check(res.parameter("longitudinal.K[mu=0.175]"), 1.62e4, 0.05)
