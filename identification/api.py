@@ -28,6 +28,7 @@ from frictionlab.identification.steering import (
     steering_segments,
 )
 from frictionlab.identification.tire import fit_tire, tire_data
+from frictionlab.identification.validation import validate_vehicle
 from frictionlab.logs import Log
 from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
 
@@ -262,8 +263,15 @@ def _validate(logs, val_segs, veh, settings, mu) -> dict:
     err = sim - s.delta
     fit = 100.0 * (1.0 - np.linalg.norm(err) / max(np.linalg.norm(s.delta - s.delta.mean()),
                                                    1e-12))
-    return {"segment": {"log": val_segs[0].log_index, "t0": val_segs[0].t0,
-                        "t1": val_segs[0].t1},
+    seg = val_segs[0]
+    lg = logs[seg.log_index]
+    mu_val = float(np.median(np.asarray(lg["mu_ref"])[seg.start:seg.stop])) if "mu_ref" in lg \
+        else mu
+    vehicle = (validate_vehicle(lg, slice(seg.start, seg.stop), veh, mu_val,
+                                settings.steering.coulomb_width)
+               if mu_val is not None and {"tau_s", "tau_m", "vx", "r", "ay"} <= set(lg) else None)
+    return {"segment": {"log": seg.log_index, "t0": seg.t0, "t1": seg.t1},
+            "vehicle": vehicle,
             "delta_rms_error_rad": rms(err), "delta_rms_rad": rms(s.delta - s.delta.mean()),
             "fit_percent": float(fit), "aligning_moment_source": s.tau_source,
             "plot": {"t": s.t, "delta_meas": s.delta, "delta_sim": sim}}

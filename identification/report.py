@@ -108,6 +108,12 @@ def markdown(res: IdentificationResult, data: dict, plots: list[Path]) -> str:
         lines += ["", "## Validation (held-back transient)", "",
                   f"delta RMS error {v['delta_rms_error_rad']:.3g} rad on a signal of RMS "
                   f"{v['delta_rms_rad']:.3g} rad: fit {v['fit_percent']:.1f} %"]
+        if v.get("vehicle"):
+            vv = v["vehicle"]
+            fits = ", ".join(f"{k} {f:.1f} %" for k, f in vv["fit_percent"].items())
+            lines += ["", "Joint simulation of vehicle + identified tires + identified steering, "
+                          "driven only by the measured driver + assist torque and speed "
+                          f"(mu {vv['mu']:.3f}): fit {fits} (Fig. 17 analogue)."]
     if res.skipped:
         lines += ["", "## Not identified", ""] + [f"- {k}: {v}" for k, v in res.skipped.items()]
     if res.notes:
@@ -192,4 +198,21 @@ def write_plots(res: IdentificationResult, rd: Path) -> list[Path]:
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=8)
         out.append(save_figure(fig, rd / "validation_transient.png"))
+        vv = res.validation.get("vehicle")
+        if vv:
+            pv = vv["plot"]
+            fig, axs = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
+            for ax, key, scale, unit in ((axs[0], "delta", 180 / np.pi, "deg"),
+                                         (axs[1], "r", 180 / np.pi, "deg/s"),
+                                         (axs[2], "ay", 1.0, "m/s^2")):
+                ax.plot(pv["t"], scale * np.asarray(pv[f"{key}_meas"]), lw=0.7, label="measured")
+                ax.plot(pv["t"], scale * np.asarray(pv[f"{key}_sim"]), lw=0.7,
+                        label="vehicle + tire + steering model")
+                ax.set_ylabel(f"{key} [{unit}]")
+                ax.set_title(f"{key}: fit {vv['fit_percent'][key]:.1f} %", fontsize=9)
+                ax.grid(True, lw=0.3)
+            axs[0].legend(fontsize=8)
+            axs[2].set_xlabel("t [s]")
+            fig.tight_layout()
+            out.append(save_figure(fig, rd / "validation_vehicle.png"))
     return out

@@ -113,3 +113,14 @@ def test_ice_stiffness_from_cruising_slip():
     logs = [truth_log("straight_accel_ice"), truth_log("coast_down")]
     res = identify(logs, load_vehicle(BASE), settings_for_truth(), only="longitudinal")
     _check(res.parameter("longitudinal.K[mu=0.175]"), 1.62e4, 0.05)
+
+
+def test_joint_validation_of_vehicle_tire_and_steering(result):
+    """Fig. 17 analogue: the identified vehicle + tires + steering, driven only by the
+    measured driver torque and speed, reproduce the held-back transient."""
+    v = result.validation["vehicle"]
+    assert v is not None
+    # measured: delta 93 %, r 91 %, ay 80 % (ay's fit is limited by its 0.05 m/s^2 noise)
+    assert v["fit_percent"]["delta"] > 85.0
+    assert v["fit_percent"]["r"] > 85.0
+    assert v["fit_percent"]["ay"] > 70.0
