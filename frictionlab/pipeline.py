@@ -125,6 +125,12 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     est_settings = load_estimator_settings(settings.estimator_config)
     id_settings = load_dataclass(resolve_config(settings.identification_config,
                                                 "identification"), IdentificationSettings)
+    # Two properties of the car that the vehicle file does not hold but a user knows (or
+    # measures on the bench): the wheel spin inertia and the body's load-transfer lag.
+    # Without them K is biased by the wheels' rotating mass (z of about -18).
+    id_settings = replace(
+        id_settings, tire=replace(id_settings.tire, load_lag=sim.truth.load_lag),
+        longitudinal=replace(id_settings.longitudinal, wheel_inertia=sim.truth.wheel_inertia))
     design_settings = load_dataclass(resolve_config(settings.design_config, "design"),
                                      DesignSettings)
     for name, obj in (("base_vehicle", base), ("truth_vehicle", truth), ("simulator", sim),
