@@ -662,13 +662,17 @@ def _first_unparsable(values: pa.Array) -> int:
     return lo
 
 
-def _read_csv(path: Path, uses: tuple[str, ...]) -> tuple[dict[str, np.ndarray], list[str]]:
-    names, first_line_bytes = _read_csv_header(path)
-    where, extras = _classify_header(names, uses, path)
+def _read_csv_strings(path: Path, names: list[str], where: dict[str, int],
+                      first_line_bytes: int) -> tuple[pa.Table, list[str]]:
+    """The wanted columns of a CSV as strings (cells are parsed and diagnosed later).
+
+    Columns are keyed ``c0, c1, ...`` by position; raises :class:`LogError` for a file
+    without data rows or one pyarrow cannot read (diagnosed by :func:`_diagnose_csv`).
+    """
     if not first_line_bytes:
         raise LogError("no data rows (the file has a header only)", path)
     keys = [f"c{i}" for i in range(len(names))]
-    wanted = [keys[i] for i in sorted(where.values())]
+    wanted = [keys[i] for i in sorted(set(where.values()))]
     # pyarrow needs the skipped header line to fit in one block
     block_size = max(1 << 20, 2 * first_line_bytes)
     try:
@@ -685,6 +689,13 @@ def _read_csv(path: Path, uses: tuple[str, ...]) -> tuple[dict[str, np.ndarray],
         _diagnose_csv(path, names, where, exc)
     if table.num_rows == 0:
         raise LogError("no data rows (the file has a header only)", path)
+    return table, keys
+
+
+def _read_csv(path: Path, uses: tuple[str, ...]) -> tuple[dict[str, np.ndarray], list[str]]:
+    names, first_line_bytes = _read_csv_header(path)
+    where, extras = _classify_header(names, uses, path)
+    table, keys = _read_csv_strings(path, names, where, first_line_bytes)
     columns: dict[str, np.ndarray] = {}
     for name in CANONICAL_COLUMNS:
         if name not in where:
@@ -901,25 +912,7 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str]) -> dict[str, 
 
 def _read_csv_lenient(path: Path, names: list[str], where: dict[str, int]) -> dict[str, np.ndarray]:
     _, first_line_bytes = _read_csv_header(path)
-    if not first_line_bytes:
-        raise LogError("no data rows (the file has a header only)", path)
-    keys = [f"c{i}" for i in range(len(names))]
-    wanted = [keys[i] for i in sorted(set(where.values()))]
-    block_size = max(1 << 20, 2 * first_line_bytes)
-    try:
-        table = pacsv.read_csv(
-            path,
-            read_options=pacsv.ReadOptions(column_names=keys, skip_rows=1, block_size=block_size),
-            convert_options=pacsv.ConvertOptions(
-                column_types={k: pa.string() for k in wanted},
-                include_columns=wanted,
-                strings_can_be_null=False,
-            ),
-        )
-    except (pa.ArrowException, UnicodeError, OSError, ValueError) as exc:
-        _diagnose_csv(path, names, where, exc)
-    if table.num_rows == 0:
-        raise LogError("no data rows (the file has a header only)", path)
+    table, keys = _read_csv_strings(path, names, where, first_line_bytes)
     columns: dict[str, np.ndarray] = {}
     for name, i in where.items():
         raw = table.column(keys[i]).combine_chunks()
