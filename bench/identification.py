@@ -4,8 +4,9 @@ Two problems on simulated ``test_truth`` logs, each solved by both tools with th
 *identical* objective (the same CasADi residual Function, the same weights, the same
 starting point):
 
-1. steady-state tire (cp, l at mu_ref): the residuals of the final re-weighting stage of
-   :func:`frictionlab.identification.tire.fit_tire` (weights fixed to that stage's);
+1. steady-state tire (cp, l at mu_ref): the residuals of the final stage of
+   :func:`frictionlab.identification.tire.fit_tire` (weights and slip-noise terms fixed
+   to that stage's);
 2. steering output error (J_eff, b_eff, k, tau_f) on one transient segment:
 
    - IPOPT, multiple shooting (the production formulation: 4 parameters + the shooting
@@ -115,8 +116,10 @@ def tire_bench(s: IdentificationSettings, veh) -> dict:
     cp0, l0 = veh.tire.cp, veh.tire.l
     ff, frr, tau = tire_model(d, veh, cp0 * ca.exp(x[0]), l0 * ca.exp(x[1]), ca.DM(d.mu_ref))
     wsym = ca.SX.sym("w", 3)
-    res = ca.vertcat((ca.DM(d.Ff) - ff) / wsym[0], (ca.DM(d.Fr) - frr) / wsym[1],
-                     (ca.DM(d.tau) - tau) / wsym[2])
+    c = fr.plot_data["slip_noise_terms"]  # production's errors-in-variables terms
+    res = ca.vertcat((ca.DM(d.Ff) - ff + c["Ff"]) / wsym[0],
+                     (ca.DM(d.Fr) - frr + c["Fr"]) / wsym[1],
+                     (ca.DM(d.tau) - tau + c["tau_a"]) / wsym[2])
     out: dict = {"n_residuals": int(res.numel()), "n_variables": 2,
                  "weights_N_N_Nm": w.tolist(), "ipopt": {}}
     ref = None

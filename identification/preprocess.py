@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import casadi as ca
 import numpy as np
 from scipy.signal import butter, filtfilt, lfilter, savgol_filter
 
@@ -107,6 +108,85 @@ def slip_ratios(veh: VehicleParameters, omegas: Mapping[str, np.ndarray],
     """``kappa = (omega R - v) / max(v, 1 m/s)`` per wheel [-] (docs/conventions.md)."""
     return {wh: (omegas[wh] * veh.wheel_radius - v_long[wh]) / np.maximum(v_long[wh], 1.0)
             for wh in omegas}
+
+
+def white_noise_std(x: np.ndarray) -> float:
+    """Robust estimate of the white-noise standard deviation of a raw signal [unit of x].
+
+    The second difference of white noise of variance ``s^2`` has variance ``6 s^2``,
+    while that of a signal sampled well above its bandwidth is negligible; the MAD
+    makes the estimate insensitive to the rare steps of the true signal.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size < 5:
+        return 0.0
+    d2 = np.diff(x, 2)
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    return 1.4826 * mad / np.sqrt(6.0)
+
+
+def lowpass_noise_gain(dt: float, cutoff_hz: float, order: int = 2) -> float:
+    """Variance gain of :func:`lowpass` for white noise, ``sum h_k^2`` [-].
+
+    Computed from the filter's own impulse response (interior samples), so it holds
+    for the zero-phase (forward-backward) filter exactly.
+    """
+    n = 4001
+    impulse = np.zeros(n)
+    impulse[n // 2] = 1.0
+    h = lowpass(impulse, dt, cutoff_hz, order)
+    return float(np.sum(h * h))
+
+
+SLIP_CHANNELS = ("vx", "vy", "r", "delta", "omega")
+"""Raw channels entering one wheel's slip angle and slip ratio, in Jacobian order."""
+
+
+def wheel_slip_function(veh: VehicleParameters, wheel: str) -> ca.Function:
+    """CasADi ``(vx, vy, r, delta, omega) -> (alpha, kappa, J)`` of one wheel.
+
+    ``alpha`` [rad] and ``kappa`` [-] follow the same kinematics as
+    :func:`wheel_kinematics` and :func:`slip_ratios` (tested equal); ``J`` is their
+    exact ``2 x 5`` Jacobian with respect to the channels (SI units).
+    """
+    xi, yi = wheel_geometry(veh)[wheel]
+    vx, vy, r, delta, omega = (ca.SX.sym(n) for n in SLIP_CHANNELS)
+    d = delta if wheel in ("fl", "fr") else 0.0
+    vxw, vyw = vx - r * yi, vy + r * xi
+    v_long = ca.cos(d) * vxw + ca.sin(d) * vyw
+    v_lat = -ca.sin(d) * vxw + ca.cos(d) * vyw
+    alpha = ca.atan2(v_lat, ca.fmax(v_long, 0.5))
+    kappa = (omega * veh.wheel_radius - v_long) / ca.fmax(v_long, 1.0)
+    u = [vx, vy, r, delta, omega]
+    jac = ca.jacobian(ca.vertcat(alpha, kappa), ca.vertcat(*u))
+    return ca.Function(f"slip_{wheel}", u, [alpha, kappa, jac], list(SLIP_CHANNELS),
+                       ["alpha", "kappa", "J"])
+
+
+def slip_covariance(veh: VehicleParameters, wheel: str, signals: Mapping[str, np.ndarray],
+                    noise_var: Mapping[str, float]) -> np.ndarray:
+    """Per-sample covariance of a wheel's filtered ``(alpha, kappa)`` from sensor noise.
+
+    First-order propagation ``S = J diag(noise_var) J^T`` with ``J`` the exact Jacobian
+    of :func:`wheel_slip_function`; the channels' noises are taken as independent.
+
+    Parameters
+    ----------
+    signals : filtered ``vx, vy, r, delta, omega`` of the wheel [SI], equal-length arrays
+    noise_var : variance of the *filtered* noise of each channel [SI^2]
+
+    Returns
+    -------
+    ``(3, n)`` array of ``var(alpha)`` [rad^2], ``cov(alpha, kappa)`` [rad], ``var(kappa)``
+    """
+    n = len(signals["vx"])
+    outs = wheel_slip_function(veh, wheel).map(n)(*[np.asarray(signals[c], float).reshape(1, -1)
+                                                    for c in SLIP_CHANNELS])
+    j = np.asarray(outs[2])
+    j = j.reshape(2, n, len(SLIP_CHANNELS))  # blocks of (2 x channels) side by side
+    var = np.array([noise_var[c] for c in SLIP_CHANNELS])
+    ja, jk = j[0], j[1]
+    return np.vstack([ja * ja @ var, ja * jk @ var, jk * jk @ var])
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:

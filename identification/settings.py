@@ -77,6 +77,10 @@ class TireFitSettings:
     combined_slip: bool = field(metadata={"doc": "use the combined-slip Brush (Eq. 34) with "
                                                  "slip ratios from wheel speeds when the log "
                                                  "has them"})
+    eiv_correction: bool = field(metadata={"doc": "errors-in-variables correction: subtract "
+                                                  "the second-order effect of the slip-angle "
+                                                  "and slip-ratio noise (estimated from the "
+                                                  "raw signals) from the model"})
     mu_default: float = _num("-", "initial guess of mu when the log has no mu_ref", gt=0.0,
                              le=2.0)
     mu_identifiable_rel_std: float = _num("-", "mu is reported as identified only if its "

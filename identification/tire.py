@@ -24,13 +24,17 @@ from frictionlab.errors import UserInputError
 from frictionlab.identification.common import delta_method, make_estimate, rms
 from frictionlab.identification.lsq import LeastSquaresProblem, covariance
 from frictionlab.identification.preprocess import (
+    SLIP_CHANNELS,
     lowpass,
+    lowpass_noise_gain,
     sample_time,
     savgol_derivative,
+    slip_covariance,
     slip_ratios,
     wheel_geometry,
     wheel_kinematics,
     wheel_loads,
+    white_noise_std,
 )
 from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment
@@ -63,6 +67,11 @@ class TireData:
     seg_id: np.ndarray
     n_segments: int
     combined: bool
+    slip_cov: dict
+    """Per wheel, ``(3, n)`` noise covariance of the measured slips (var alpha [rad^2],
+    cov [rad], var kappa [-]); zeros without the errors-in-variables correction."""
+    slip_noise: dict
+    """Raw white-noise standard deviation estimated per channel (largest over the logs)."""
 
 
 def _moment_source(lg: Log, steering: SteeringParameters | None) -> str:
@@ -80,6 +89,7 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
     fs = settings.filters
     chunks: list[dict] = []
     sources = set()
+    noise_max: dict[str, float] = {}
     for seg_no, seg in enumerate(segments):
         lg = logs[seg.log_index]
         if not lg.has("vy_ref"):
@@ -111,6 +121,18 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
                               {w: kin[w][1] for w in WHEELS})
         else:
             kap = {w: np.zeros_like(vx) for w in WHEELS}
+        raw_sl = slice(seg.start, seg.stop)
+        sl = slice(seg.start, seg.stop, max(int(round(0.05 / dt)), 1))
+        noise_sd = {c: 0.0 for c in SLIP_CHANNELS}
+        if settings.tire.eiv_correction:
+            # Sensor noise from the raw segment itself: no noise model needs to be given.
+            gain = lowpass_noise_gain(dt, fs.lowpass_hz, fs.lowpass_order)
+            noise_sd.update(vx=white_noise_std(lg["vx"][raw_sl]),
+                            vy=white_noise_std(lg["vy_ref"][raw_sl]),
+                            r=white_noise_std(lg["r"][raw_sl]),
+                            delta=white_noise_std(lg["delta"][raw_sl]))
+        for c, v in noise_sd.items():
+            noise_max[c] = max(noise_max.get(c, 0.0), v)
         src = _moment_source(lg, steering)
         sources.add(src)
         tau = None
@@ -125,7 +147,6 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
                 lp("tau_s"), lp("tau_m"), steering.J_eff, steering.b_eff, steering.k,
                 tau_f=steering.coulomb_friction,
                 coulomb_width=settings.steering.coulomb_width)).ravel()
-        sl = slice(seg.start, seg.stop, max(int(round(0.05 / dt)), 1))
         chunk = {"delta": delta[sl], "Ff": Ff[sl], "Fr": Fr[sl],
                  "tau": None if tau is None else tau[sl],
                  "mu": np.asarray(lg["mu_ref"])[sl] if "mu_ref" in lg else None,
@@ -134,6 +155,22 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
             chunk[f"alpha_{w}"] = kin[w][0][sl]
             chunk[f"Fz_{w}"] = loads[w][sl]
             chunk[f"kappa_{w}"] = kap[w][sl]
+            n_sl = len(delta[sl])
+            if settings.tire.eiv_correction:
+                sd = dict(noise_sd)
+                if combined:
+                    sd["omega"] = white_noise_std(lg[f"omega_{w}"][raw_sl])
+                    noise_max[f"omega_{w}"] = max(noise_max.get(f"omega_{w}", 0.0), sd["omega"])
+                var = {c: gain * v * v for c, v in sd.items()}
+                sig = {"vx": vx[sl], "vy": vy[sl], "r": r[sl], "delta": delta[sl],
+                       "omega": (lp(f"omega_{w}")[sl] if combined
+                                 else (1.0 + kap[w][sl]) * kin[w][1][sl] / veh.wheel_radius)}
+                cov = slip_covariance(veh, w, sig, var)
+                if not combined:
+                    cov[1:] = 0.0  # kappa is not measured: taken as 0, noise-free
+                chunk[f"S_{w}"] = cov
+            else:
+                chunk[f"S_{w}"] = np.zeros((3, n_sl))
         chunks.append(chunk)
     if not chunks:
         raise UserInputError("no steady-state segment for the tire fit")
@@ -152,32 +189,55 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
         Fr=cat("Fr"), tau=cat("tau") if with_tau else None,
         tau_source=(sorted(sources)[0] if with_tau else "none"),
         mu_ref=cat("mu") if with_mu else None, seg_id=cat("seg"), n_segments=len(chunks),
-        combined=all(c["combined"] for c in chunks))
+        combined=all(c["combined"] for c in chunks),
+        slip_cov={w: np.hstack([c[f"S_{w}"] for c in chunks]) for w in WHEELS},
+        slip_noise=noise_max)
 
 
-def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu):  # noqa: E741
-    """Model ``(Ff, Fr, tau_a_tot)`` [N, N, N m] matching Eq. 38 of the measurements.
+def slip_noise_term_function(veh: VehicleParameters) -> ca.Function:
+    """Second-order effect of slip noise on one tire, ``1/2 tr(H_f S)`` [N, N, N m].
+
+    Inputs ``(kappa, alpha, mu, Fz, cp, l, S)`` with ``S = (var alpha, cov, var kappa)``
+    the covariance of the noise on the *measured* slips; ``H_f`` is the exact Hessian of
+    the combined Brush ``(Fx, Fy, tau_a)`` (Eq. 34) in ``(alpha, kappa)``.  For noisy
+    slips ``E[f(x + n)] = f(x) + 1/2 tr(H_f S) + O(|S|^2)``, so ``f - term`` evaluated at
+    the measured slips is unbiased to second order: the corrected-score form of an
+    errors-in-variables fit.  Without it, the slip-ratio noise (from measured ``vx``,
+    amplified by the anisotropic stiffness ``C_kappa``) biases the cp/l split by about
+    1.5 standard errors.
+    """
+    smap = veh.longitudinal.stiffness_map
+    kappa, alpha, mu, Fz, cp, l = (ca.SX.sym(n) for n in  # noqa: E741, N806
+                                   ("kappa", "alpha", "mu", "Fz", "cp", "l"))
+    S = ca.SX.sym("S", 3)  # noqa: N806
+    ck = stiffness_from_mu(mu, [q.mu for q in smap], [q.K for q in smap])
+    slips = ca.vertcat(alpha, kappa)
+    terms = []
+    for f in brush_combined_slip(kappa, alpha, mu, Fz, cp, l, ck):
+        H = ca.hessian(f, slips)[0]  # noqa: N806
+        terms.append(0.5 * (H[0, 0] * S[0] + 2.0 * H[0, 1] * S[1] + H[1, 1] * S[2]))
+    return ca.Function("slip_noise_term", [kappa, alpha, mu, Fz, cp, l, S], terms,
+                       ["kappa", "alpha", "mu", "Fz", "cp", "l", "S"], ["Fx", "Fy", "tau_a"])
+
+
+def _axle_outputs(d: TireData, veh: VehicleParameters, wheel_forces: dict) -> tuple:
+    """Eq. 38 outputs ``(Ff, Fr, tau_a_tot)`` from per-wheel ``(Fx, Fy, tau_a)`` columns.
 
     ``b m ay + Iz r_dot = L sum_front Fy_body - sum_i y_i Fx_body,i``, hence
     ``Ff = (sum_front Fy_body - sum_i y_i Fx_body,i / L) / cos(delta)`` and
-    ``Fr = sum_rear Fy_body + sum_i y_i Fx_body,i / L``.
+    ``Fr = sum_rear Fy_body + sum_i y_i Fx_body,i / L`` (linear in the wheel forces).
     """
-    smap = veh.longitudinal.stiffness_map
-    mus, Ks = [p.mu for p in smap], [p.K for p in smap]  # noqa: N806
     L = veh.wheelbase  # noqa: N806
     geo = wheel_geometry(veh)
     front_y = 0.0
     rear_y = 0.0
     yfx = 0.0
     tau = 0.0
-    cosd = ca.DM(np.cos(d.delta))
+    cosd, sind = ca.DM(np.cos(d.delta)), ca.DM(np.sin(d.delta))
     for w in WHEELS:
-        ck = stiffness_from_mu(mu, mus, Ks)
-        fx, fy, ta = brush_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
-                                         ca.DM(d.Fz[w]), cp, l, ck)
+        fx, fy, ta = wheel_forces[w]
         if w in ("fl", "fr"):
-            sd = ca.DM(np.sin(d.delta))
-            fxb, fyb = cosd * fx - sd * fy, sd * fx + cosd * fy
+            fxb, fyb = cosd * fx - sind * fy, sind * fx + cosd * fy
             front_y = front_y + fyb
             tau = tau + ta
         else:
@@ -185,6 +245,46 @@ def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu):  # noqa: E741
             rear_y = rear_y + fyb
         yfx = yfx + geo[w][1] * fxb
     return (front_y - yfx / L) / ca.fmax(cosd, 0.1), rear_y + yfx / L, tau
+
+
+def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu):  # noqa: E741
+    """Model ``(Ff, Fr, tau_a_tot)`` [N, N, N m] matching Eq. 38 of the measurements.
+
+    Per-wheel combined Brush (Eq. 34) at the measured slips and loads; see
+    :func:`_axle_outputs` for the axle sums.  ``mu``: scalar or one value per sample.
+    """
+    smap = veh.longitudinal.stiffness_map
+    ck = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])
+    forces = {w: brush_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
+                                     ca.DM(d.Fz[w]), cp, l, ck) for w in WHEELS}
+    return _axle_outputs(d, veh, forces)
+
+
+def slip_noise_correction(d: TireData, veh: VehicleParameters, cp: float, l: float,  # noqa: E741
+                          mu) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Second-order slip-noise terms of ``(Ff, Fr, tau_a_tot)`` [N, N, N m] at given values.
+
+    The expected measured-slip model is ``tire_model - correction``
+    (:func:`slip_noise_term_function`, ``d.slip_cov``).  The terms are evaluated at the
+    current estimate and held fixed in the next solve: they are ~1e-4 of the forces, so
+    their own dependence on ``cp, l, mu`` would change the estimate only at fourth order.
+    """
+    n = len(d.delta)
+    term = slip_noise_term_function(veh).map(n)
+    mu_row = np.reshape(np.broadcast_to(np.asarray(mu, float), (n,)), (1, -1))
+    terms = {}
+    for w in WHEELS:
+        out = term(d.kappa[w].reshape(1, -1), d.alpha[w].reshape(1, -1), mu_row,
+                   d.Fz[w].reshape(1, -1), cp, l, d.slip_cov[w])
+        terms[w] = tuple(ca.DM(np.asarray(o).reshape(-1, 1)) for o in out)
+    return tuple(np.asarray(v).ravel() for v in _axle_outputs(d, veh, terms))
+
+
+def _unsort(v: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Undo ``v = w[order]``: the values in the original sample order."""
+    out = np.empty_like(v)
+    out[order] = v
+    return out
 
 
 def tire_problem(x, res, weights, max_iter: int, verbose: bool = False,
@@ -236,20 +336,35 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     if est_mu:
         lbx[-1], ubx[-1] = np.log(0.05 / mu0), np.log(2.0 / mu0)
     x0 = np.zeros(len(names))
-    # The group weights are parameters: one solver for both stages.
-    wsym = ca.SX.sym("w", len(groups_meas))
-    res = ca.vertcat(*[(ca.DM(meas[order]) - mod[order]) / wsym[k]
-                       for k, (_g, meas, mod, _u) in enumerate(groups_meas)])
-    prob = tire_problem(x, res, wsym, settings.tire.max_iter, verbose)
-    sol = None
+    # Group weights and the slip-noise terms are parameters: one solver for all stages.
     n = len(d.Ff)
-    for _stage in range(2):
+    n_groups = len(groups_meas)
+    wsym = ca.SX.sym("w", n_groups)
+    csym = ca.SX.sym("c", n_groups * n)
+    res = ca.vertcat(*[(ca.DM(meas[order]) - mod[order] + csym[k * n:(k + 1) * n]) / wsym[k]
+                       for k, (_g, meas, mod, _u) in enumerate(groups_meas)])
+    prob = tire_problem(x, res, ca.vertcat(wsym, csym), settings.tire.max_iter, verbose)
+    values_of = ca.Function("tire_values", [x], [cp, l, mu])
+    eiv = any(np.any(d.slip_cov[w] != 0.0) for w in WHEELS)
+    corr = np.zeros(n_groups * n)
+    sol = None
+    # 1: initial weights; 2: weights = group RMS of 1, noise terms at 1; 3: both updated
+    # again (the terms' change from stage 2 to 3 is reported as eiv_term_change).
+    term_change = 0.0
+    for _stage in range(3 if eiv else 2):
         wv = np.array([scale[g] for g, *_r in groups_meas])
-        sol = prob.solve(x0, lbx, ubx, p=wv)
+        pv = np.concatenate([wv, corr])
+        sol = prob.solve(x0, lbx, ubx, p=pv)
         x0 = sol.x
         for k, (g, *_rest) in enumerate(groups_meas):
             scale[g] = max(rms(sol.residuals[k * n:(k + 1) * n]) * scale[g], 1e-4 * floor[g])
-    J = prob.jacobian(sol.x, wv)  # noqa: N806
+        if eiv:
+            cp_v, l_v, mu_v = (np.asarray(v, float).ravel() for v in values_of(sol.x))
+            terms = slip_noise_correction(d, veh, float(cp_v[0]), float(l_v[0]), mu_v)
+            new_corr = np.concatenate([terms[k][order] for k in range(n_groups)])
+            term_change = float(np.max(np.abs(new_corr - corr)))
+            corr = new_corr
+    J = prob.jacobian(sol.x, pv)  # noqa: N806
     # correlation groups: each residual group x each segment (contiguous after sorting)
     ranges = []
     seg_sorted = seg[order]
@@ -298,6 +413,13 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
         notes.append(txt + f". The vehicle file keeps l = {l0:g} m from the base file and "
                      f"sets cp = cp_l2 / l^2 so that the cornering stiffness is the "
                      f"identified one.")
+    if eiv:
+        sd = ", ".join(f"{c} {v:.3g}" for c, v in sorted(d.slip_noise.items()) if v > 0.0)
+        size = ", ".join(f"{g} {np.max(np.abs(corr[k * n:(k + 1) * n])):.3g} {u}"
+                         for k, (g, _m, _mod, u) in enumerate(groups_meas))
+        notes.append(f"errors-in-variables: second-order slip-noise terms subtracted "
+                     f"(largest: {size}; last update {term_change:.2g}); raw noise sd "
+                     f"estimated from the segments: {sd} (SI units)")
     if est_mu:
         mu_v = mu0 * np.exp(xs[-1])
         mu_std = mu_v * np.sqrt(cov[-1, -1])
@@ -317,7 +439,9 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
             "Ff_meas": d.Ff, "Fr_meas": d.Fr, "Ff_model": pf, "Fr_model": pr,
             "tau_meas": d.tau, "tau_model": pt, "Fz_f": d.Fz["fl"] + d.Fz["fr"],
             "Fz_r": d.Fz["rl"] + d.Fz["rr"],
-            "lsq_weights": dict(zip([g for g, *_r in groups_meas], wv.tolist(), strict=True))}
+            "lsq_weights": dict(zip([g for g, *_r in groups_meas], wv.tolist(), strict=True)),
+            "slip_noise_terms": {g: _unsort(corr[k * n:(k + 1) * n], order)
+                                 for k, (g, *_r) in enumerate(groups_meas)}}
     if not d.combined:
         notes.append("pure-slip Brush (no wheel speeds: the drive force of the driven "
                      "axle is not modelled; Fy of that axle may be up to ~6 % low near "

@@ -48,11 +48,6 @@ def test_tire_cp_l(result, truth):
     assert result.parameter("tire.l").value == pytest.approx(truth.tire.l, rel=0.03)
 
 
-@pytest.mark.xfail(strict=False, reason="measured: l is +0.038 % high with a 95 % half-width "
-                   "of 0.037 % (z = 2.07); over seeds 1-4 z(l) = +2.1, +1.7, +2.0, +0.8 and "
-                   "z(cp) = -1.2, -1.7, -1.1, -1.2 while the noise-free fit is exact: a "
-                   "noise-induced (errors-in-variables) bias of the cp/l split, not modelled; "
-                   "see docs/identification.md")
 def test_tire_l_interval(result, truth):
     _check(result.parameter("tire.l"), truth.tire.l, 0.03)
 

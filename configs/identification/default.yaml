@@ -33,6 +33,7 @@ tire:
   load_transfer: true
   load_lag: 0.0              # s (steady-state segments: the lag does not matter)
   combined_slip: true
+  eiv_correction: true      # slip noise estimated from the raw signals (docs/identification.md)
   mu_default: 1.0
   mu_identifiable_rel_std: 0.1
   max_iter: 200
