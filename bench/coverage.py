@@ -53,13 +53,14 @@ def main() -> None:
     t0 = time.perf_counter()
     for seed in range(1, n_seeds + 1):
         res = identify([truth_log(sc, seed) for sc in SCENARIOS], base, settings_for_truth())
-        by_name = {p.name: p for p in res.parameters}
-        for name, tv in truth.items():
-            p = by_name.get(name)
-            if p is None or p.value is None or not p.std_error:
+        # every estimate is scored: a log-wise K point can appear once per log
+        for p in res.parameters:
+            tv = truth.get(p.name)
+            if tv is None or p.value is None or not p.std_error:
                 continue
             lo, hi = p.ci95
-            rows[name].append({"seed": seed, "rel_err_percent": 100.0 * (p.value / tv - 1.0),
+            rows[p.name].append({"seed": seed,
+                                 "rel_err_percent": 100.0 * (p.value / tv - 1.0),
                                "z": (p.value - tv) / p.std_error,
                                "inside": bool(lo <= tv <= hi)})
         print(f"seed {seed} done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)

@@ -52,6 +52,7 @@ from frictionlab.identification.steering import (  # noqa: E402
     _rk4_step,
     fit_equation_error,
     fit_output_error,
+    input_midpoints,
     output_error_problem,
     steering_segments,
 )
@@ -188,7 +189,8 @@ def steering_bench(s: IdentificationSettings, veh) -> dict:
     sim = _rk4_step(s.steering.coulomb_width).mapaccum("sim", ns - 1)
     z = ca.MX.sym("z", 6)
     prm = ca.vertcat(p0[0] * ca.exp(z[0]), p0[1] * ca.exp(z[1]), p0[2] * ca.exp(z[2]), z[3])
-    X = sim(z[4:6], ca.DM(st.tau_in[:ns - 1]).T, ca.DM(st.tau_in[1:ns]).T, prm, st.dt)  # noqa: N806
+    X = sim(z[4:6], ca.DM(st.tau_in[:ns - 1]).T,  # noqa: N806
+            ca.DM(input_midpoints(st.tau_in[:ns])).T, ca.DM(st.tau_in[1:ns]).T, prm, st.dt)
     pred = ca.vertcat(z[4], X[0, :].T)
     rf_ss = ca.Function("r_ss", [z], [(pred - ca.DM(st.delta[:ns])) / 1e-3]).expand()
     z0 = np.r_[gn.w0[:4], st.delta[0], st.delta_dot[0]]

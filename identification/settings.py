@@ -97,6 +97,9 @@ class SteeringFitSettings:
     coulomb_width: float = _num("rad/s", "tanh width replacing sgn(delta_dot) (Eq. 5)", gt=0.0)
     shooting_interval: float = _num("s", "multiple-shooting interval of the output-error fit",
                                     gt=0.0)
+    simex_replicates: int = _num("-", "refits of the output-error fit with extra input noise "
+                                      "for the SIMEX correction of the input-noise bias (0: "
+                                      "off)", ge=0, le=100)
     validation_fraction: float = _num("-", "share of a single transient segment held back for "
                                            "validation when there is only one", ge=0.0, lt=0.9)
     max_iter: int = _num("-", "IPOPT iteration limit", ge=1)

@@ -18,7 +18,7 @@ the Brush model with the (identified) tire parameters and the slip angles from `
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -36,6 +36,7 @@ from frictionlab.identification.preprocess import (
     savgol_derivative,
     wheel_kinematics,
     wheel_loads,
+    white_noise_std,
 )
 from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment
@@ -188,9 +189,30 @@ def _p0(veh: VehicleParameters) -> np.ndarray:
     return np.array([s.J_eff, s.b_eff, s.k, 1.0])
 
 
+def input_midpoints(u: np.ndarray) -> np.ndarray:
+    """Values of a sampled input halfway between its samples (``len(u) - 1`` of them).
+
+    Four-point cubic interpolation ``(-u[k-1] + 9 u[k] + 9 u[k+1] - u[k+2]) / 16``, exact
+    to O(dt^4) like the RK4 step that uses it; the first and last interval, which lack a
+    neighbour, use the three-point quadratic.  (The linear mean ``(u[k] + u[k+1]) / 2``
+    errs by O(dt^2): on 100 Hz data that alone biased b_eff by -0.31 % and tau_f by
+    +2.2 % on a noise-free log; -1.2 % and +8 % at 50 Hz.)
+    """
+    u = np.asarray(u, dtype=float)
+    if u.size < 4:
+        return 0.5 * (u[:-1] + u[1:])
+    mid = np.empty(u.size - 1)
+    mid[1:-1] = (-u[:-3] + 9.0 * u[1:-2] + 9.0 * u[2:-1] - u[3:]) / 16.0
+    mid[0] = (3.0 * u[0] + 6.0 * u[1] - u[2]) / 8.0
+    mid[-1] = (3.0 * u[-1] + 6.0 * u[-2] - u[-3]) / 8.0
+    return mid
+
+
 def _rk4_step(coulomb_width: float):
+    """One RK4 step of Eq. 5 ``(x, u0, u_mid, u1, p, h) -> x_next`` with the input's
+    start, midpoint (:func:`input_midpoints`) and end values."""
     xk = ca.SX.sym("x", 2)
-    u0, u1 = ca.SX.sym("u0"), ca.SX.sym("u1")
+    u0, um, u1 = ca.SX.sym("u0"), ca.SX.sym("um"), ca.SX.sym("u1")
     prm = ca.SX.sym("p", 4)
     h = ca.SX.sym("h")
 
@@ -199,13 +221,12 @@ def _rk4_step(coulomb_width: float):
                                     tau_f=prm[3], coulomb_width=coulomb_width)
         return ca.vertcat(x[1], acc)
 
-    um = 0.5 * (u0 + u1)
     k1 = f(xk, u0)
     k2 = f(xk + 0.5 * h * k1, um)
     k3 = f(xk + 0.5 * h * k2, um)
     k4 = f(xk + h * k3, u1)
     xn = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("steer_rk4", [xk, u0, u1, prm, h], [xn])
+    return ca.Function("steer_rk4", [xk, u0, um, u1, prm, h], [xn])
 
 
 def simulate_steering(params: np.ndarray, x0: np.ndarray, tau_in: np.ndarray, dt: float,
@@ -214,7 +235,8 @@ def simulate_steering(params: np.ndarray, x0: np.ndarray, tau_in: np.ndarray, dt
     step = _rk4_step(coulomb_width)
     n = len(tau_in)
     sim = step.mapaccum("sim", n - 1)
-    X = sim(x0, tau_in[:-1][None, :], tau_in[1:][None, :], np.asarray(params, float), dt)  # noqa: N806
+    X = sim(x0, tau_in[:-1][None, :], input_midpoints(tau_in)[None, :],  # noqa: N806
+            tau_in[1:][None, :], np.asarray(params, float), dt)
     return np.concatenate([[x0[0]], np.asarray(X)[0]])
 
 
@@ -277,11 +299,12 @@ def output_error_problem(segs: list[SteeringSegment], veh: VehicleParameters,
         x0_guess.append(guess.ravel(order="F"))
         lbw.append([-np.inf] * guess.size)
         ubw.append([np.inf] * guess.size)
-        U0 = s.tau_in[: ns - 1].reshape(n_int, m).T  # (m, n_int) # noqa: N806
-        U1 = s.tau_in[1:ns].reshape(n_int, m).T  # noqa: N806
+        # inputs in interval order: row of n_int blocks of m steps each
+        U0 = ca.DM(s.tau_in[: ns - 1].reshape(1, -1))  # noqa: N806
+        UM = ca.DM(input_midpoints(s.tau_in[:ns]).reshape(1, -1))  # noqa: N806
+        U1 = ca.DM(s.tau_in[1:ns].reshape(1, -1))  # noqa: N806
         mapped = acc.map(n_int)
-        Xall = mapped(S[:, :-1], ca.DM(U0.T.reshape(1, -1)),  # noqa: N806
-                      ca.DM(U1.T.reshape(1, -1)), ca.repmat(prm, 1, n_int), dt)
+        Xall = mapped(S[:, :-1], U0, UM, U1, ca.repmat(prm, 1, n_int), dt)  # noqa: N806
         # Xall: 2 x (m*n_int); column j*m + i = state after step i+1 of interval j
         ends = Xall[:, m - 1::m]
         gs.append(ca.vec(ends - S[:, 1:]))
@@ -297,6 +320,71 @@ def output_error_problem(segs: list[SteeringSegment], veh: VehicleParameters,
                                name="steering_out_error", expand=False)
     return OutputErrorProblem(prob, np.concatenate(x0_guess), np.concatenate(lbw),
                               np.concatenate(ubw), tuple(ranges), nx, m)
+
+
+def input_noise_std(segs: list[SteeringSegment]) -> float:
+    """White-noise sd of the input torque ``tau_s + tau_m + tau_a`` [N m], pooled over
+    segments (:func:`frictionlab.identification.preprocess.white_noise_std`)."""
+    n = np.array([len(s.tau_in) for s in segs], float)
+    var = np.array([white_noise_std(s.tau_in) ** 2 for s in segs])
+    return float(np.sqrt(np.sum(n * var) / max(np.sum(n), 1.0)))
+
+
+def _simex(segs: list[SteeringSegment], veh: VehicleParameters,
+           settings: IdentificationSettings, w_opt: np.ndarray, xs: np.ndarray,
+           cov: np.ndarray, p0: np.ndarray) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Simulation-extrapolation (SIMEX) correction of the input-noise bias.
+
+    An output-error fit driven by a noisy input is biased (the fit trades the model's
+    response to the input noise against the data, attenuation).  The bias is, to first
+    order, proportional to the input-noise variance: refitting with the measured input
+    plus extra white noise of the same variance (``lambda = 1``, ``B`` replicates) moves
+    the estimate by the bias once more, and the linear extrapolation to
+    ``lambda = -1`` is ``2 x_hat - mean(x_b)`` (Cook & Stefanski 1994).  The Monte-Carlo
+    variance of that mean, ``cov(x_b) / B``, is added to the covariance.
+
+    Returns the corrected scaled parameters, covariance and a note (None if the log's
+    input has no measurable white noise).
+    """
+    st = settings.steering
+    sd = input_noise_std(segs)
+    if sd <= 0.0:
+        return xs, cov, None
+    nx = len(xs)
+    rng = np.random.default_rng(20140222)  # fixed: the same log gives the same result
+    start = _start_from(xs, p0, st.coulomb)
+    reps = []
+    for _ in range(st.simex_replicates):
+        noisy = [replace(s, tau_in=s.tau_in + sd * rng.standard_normal(s.tau_in.size))
+                 for s in segs]
+        oe = output_error_problem(noisy, veh, settings, start)
+        w0 = oe.w0.copy()
+        w0[:nx] = xs
+        sol = oe.problem.solve(w0, oe.lbw, oe.ubw, 0.0, 0.0, raise_on_failure=False)
+        if sol.success:
+            reps.append(sol.x[:nx])
+    if len(reps) < 2:
+        return xs, cov, ("SIMEX input-noise correction skipped: fewer than 2 of "
+                         f"{st.simex_replicates} refits converged")
+    reps = np.asarray(reps)
+    shift = xs - reps.mean(axis=0)
+    mc = np.cov(reps.T) / len(reps)
+    new_cov = cov + mc
+    z = shift / np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    names = [n.split(".")[1] for n in PARAM_NAMES[:nx]]
+    moved = ", ".join(f"{n} {zi:+.2f} sd" for n, zi in zip(names, z, strict=True))
+    note = (f"SIMEX input-noise correction (input white noise {sd:.3g} N m, "
+            f"{len(reps)} refits at twice the noise variance): moved {moved}; Monte-Carlo "
+            f"variance added")
+    return xs + shift, new_cov, note
+
+
+def _start_from(xs: np.ndarray, p0: np.ndarray, coulomb: bool) -> FitResult:
+    """A minimal :class:`FitResult` holding the values of ``xs`` (an initial guess)."""
+    vals, _ = _values_and_cov(xs, np.zeros((len(xs), len(xs))), p0, coulomb)
+    ests = tuple(make_estimate(PARAM_NAMES[i], vals[i], 0.0, PARAM_UNITS[i], 1.96, 0, 0, None,
+                               None) for i in range(len(vals)))
+    return FitResult("start", ests, True, "start", 0, 0.0, {}, 0, 0, (), {})
 
 
 def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
@@ -325,6 +413,9 @@ def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
                                max_lag=int(round(settings.uncertainty.max_lag / dt)))
     cov_w = Z @ cov_red @ Z.T
     cov = cov_w[:nx, :nx]
+    simex_note = None
+    if st.simex_replicates > 0:
+        xs, cov, simex_note = _simex(segs, veh, settings, sol.x, xs, cov, p0)
     vals, stds = _values_and_cov(xs, cov, p0, st.coulomb)
     rr = rms(sol.residuals) * 1e-3
     n = n0
@@ -341,6 +432,7 @@ def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
             "tau_model": lhs}
     notes = (f"output error by multiple shooting ({m} samples per interval), aligning moment "
              f"from {segs[0].tau_source}",
-             f"standard errors: Newey-West bandwidth {info['bandwidth']} samples")
+             f"standard errors: Newey-West bandwidth {info['bandwidth']} samples",
+             *([simex_note] if simex_note else []))
     return FitResult("steering_output_error", ests, sol.success, sol.status, sol.iterations,
                      sol.wall_time, {"delta": rr}, n, len(segs), notes, plot)

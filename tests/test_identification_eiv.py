@@ -149,3 +149,73 @@ def test_fit_removes_the_slip_noise_bias_of_l():
         z[eiv] = (p.value - VEH.tire.l) / p.std_error
     assert z[False] > 2.5, z
     assert abs(z[True]) < 2.0, z
+
+
+def test_input_midpoints_are_exact_for_cubics():
+    from frictionlab.identification.steering import input_midpoints
+
+    t = np.arange(12) * 0.01
+    u = 3.0 - 40.0 * t + 900.0 * t**2 - 2.0e4 * t**3
+    tm = t[:-1] + 0.005
+    want = 3.0 - 40.0 * tm + 900.0 * tm**2 - 2.0e4 * tm**3
+    got = input_midpoints(u)
+    np.testing.assert_allclose(got[1:-1], want[1:-1], rtol=0, atol=1e-12)
+    # end intervals: the three-point quadratic (exact for quadratics only)
+    q = 1.0 + 5.0 * t - 300.0 * t**2
+    np.testing.assert_allclose(input_midpoints(q), 1.0 + 5.0 * tm - 300.0 * tm**2, atol=1e-12)
+
+
+def test_steering_fit_has_no_discretisation_bias_at_50_hz():
+    """Noise-free 50 Hz log: with linear input interpolation between samples the output
+    error gave b_eff -1.2 % and tau_f +8 % (measured); with the cubic midpoints the fit
+    is exact to 0.1 % (tau_f 1 %).  SIMEX is off: there is no input noise."""
+    from dataclasses import replace
+
+    from test_identification_recovery import settings_for_truth
+
+    from frictionlab.identification.api import identify
+    from frictionlab.logs import Log
+    from frictionlab.simulator.api import load_simulator_settings, simulate
+
+    sim = load_simulator_settings()
+    quiet = replace(sim.sensors.noise, **{f: 0.0 for f in sim.sensors.noise.__dataclass_fields__})
+    sim = replace(sim, sensors=replace(sim.sensors, rate=50.0, noise=quiet))
+    lg = Log.from_columns(dict(simulate(VEH, "steering_transient", sim).log))
+    s = settings_for_truth()
+    res = identify([lg], load_vehicle("jaguar_s_type"),
+                   replace(s, steering=replace(s.steering, simex_replicates=0)), only="steering")
+    for name, tol in (("J_eff", 1e-3), ("b_eff", 1e-3), ("k", 1e-3), ("coulomb_friction", 1e-2)):
+        assert res.parameter(f"steering.{name}").value == pytest.approx(
+            getattr(VEH.steering, name), rel=tol), name
+
+
+def test_simex_removes_most_of_the_input_noise_bias():
+    """Input-noise (attenuation) bias of the output error, made large on purpose: 3 N m
+    on tau_a_ref, all other channels but delta quiet.  Measured on seed 1: uncorrected
+    J_eff +4.2 % (z +3.1) and k +5.9 % (z +3.4); with SIMEX +1.8 % and +2.0 % (z +1.2,
+    +1.1): linear extrapolation removes most, not all, of a bias this large."""
+    from dataclasses import replace
+
+    from test_identification_recovery import settings_for_truth
+
+    from frictionlab.identification.api import identify
+    from frictionlab.logs import Log
+    from frictionlab.simulator.api import load_simulator_settings, simulate
+
+    sim = load_simulator_settings()
+    q = replace(sim.sensors.noise, **{f: 0.0 for f in sim.sensors.noise.__dataclass_fields__
+                                     if f not in ("tau_a_ref", "delta")})
+    sim = replace(sim, sensors=replace(sim.sensors, seed=1, noise=replace(q, tau_a_ref=3.0)))
+    lg = Log.from_columns(dict(simulate(VEH, "steering_transient", sim).log))
+    s = settings_for_truth()
+    z = {}
+    for reps in (0, 6):
+        res = identify([lg], load_vehicle("jaguar_s_type"),
+                       replace(s, steering=replace(s.steering, simex_replicates=reps)),
+                       only="steering")
+        z[reps] = {n: (res.parameter(f"steering.{n}").value - getattr(VEH.steering, n))
+                   / res.parameter(f"steering.{n}").std_error for n in ("J_eff", "b_eff", "k")}
+        if reps:
+            assert any("SIMEX" in n for f in res.fits for n in f.notes)
+    assert z[0]["k"] > 3.0 and z[0]["J_eff"] > 2.5, z
+    assert all(abs(v) < 2.0 for v in z[6].values()), z

@@ -41,6 +41,7 @@ steering:
   coulomb: true
   coulomb_width: 0.01        # rad/s, as frictionlab.models.steering.COULOMB_WIDTH
   shooting_interval: 0.2     # s
+  simex_replicates: 6        # SIMEX refits for the input-noise bias (0: off)
   validation_fraction: 0.25
   max_iter: 200
 longitudinal:
