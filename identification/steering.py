@@ -331,8 +331,8 @@ def input_noise_std(segs: list[SteeringSegment]) -> float:
 
 
 def _simex(segs: list[SteeringSegment], veh: VehicleParameters,
-           settings: IdentificationSettings, w_opt: np.ndarray, xs: np.ndarray,
-           cov: np.ndarray, p0: np.ndarray) -> tuple[np.ndarray, np.ndarray, str | None]:
+           settings: IdentificationSettings, xs: np.ndarray, cov: np.ndarray,
+           p0: np.ndarray) -> tuple[np.ndarray, np.ndarray, str | None]:
     """Simulation-extrapolation (SIMEX) correction of the input-noise bias.
 
     An output-error fit driven by a noisy input is biased (the fit trades the model's
@@ -367,7 +367,8 @@ def _simex(segs: list[SteeringSegment], veh: VehicleParameters,
         return xs, cov, ("SIMEX input-noise correction skipped: fewer than 2 of "
                          f"{st.simex_replicates} refits converged")
     reps = np.asarray(reps)
-    shift = xs - reps.mean(axis=0)
+    # the corrected values stay inside the fit's own bounds (tau_f >= 0)
+    shift = np.clip(2.0 * xs - reps.mean(axis=0), oe.lbw[:nx], oe.ubw[:nx]) - xs
     mc = np.cov(reps.T) / len(reps)
     new_cov = cov + mc
     z = shift / np.sqrt(np.maximum(np.diag(cov), 1e-300))
@@ -415,7 +416,7 @@ def fit_output_error(segs: list[SteeringSegment], veh: VehicleParameters,
     cov = cov_w[:nx, :nx]
     simex_note = None
     if st.simex_replicates > 0:
-        xs, cov, simex_note = _simex(segs, veh, settings, sol.x, xs, cov, p0)
+        xs, cov, simex_note = _simex(segs, veh, settings, xs, cov, p0)
     vals, stds = _values_and_cov(xs, cov, p0, st.coulomb)
     rr = rms(sol.residuals) * 1e-3
     n = n0
