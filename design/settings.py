@@ -143,36 +143,38 @@ class SearchSettings:
                                                        "choices": SOLVERS})
     max_iter: int = _opt(30, "-", "iterations per start", ge=1, le=1000)
     tol_du: float = _opt(1e-6, "-", "dual (KKT stationarity) tolerance of sqpmethod / "
-                         "IPOPT tol", gt=0.0)
+                         "IPOPT tol", gt=0.0, le=1.0)
     tol_step: float = _opt(1e-8, "-", "sqpmethod: stop when the infinity norm of the "
-                           "step in log10 gains is below this (min_step_size)", gt=0.0)
-    log10_lower: float = _opt(-11.0, "-", "lower bound of log10 of every gain", ge=-20.0)
-    log10_upper: float = _opt(3.0, "-", "upper bound of log10 of every gain", le=10.0)
+                           "step in log10 gains is below this (min_step_size)", gt=0.0,
+                           le=1.0)
+    log10_lower: float = _opt(-11.0, "-", "lower bound of log10 of every gain", ge=-15.0)
+    log10_upper: float = _opt(3.0, "-", "upper bound of log10 of every gain", le=6.0)
     p1_log10_range: tuple[float, ...] = field(default=(0.0, 3.0), metadata={
         "unit": "-", "doc": "(low, high) log10 bounds of p1: a P too far from the error "
         "scales (p1 alpha_sl^2 ~ 1..100) degenerates V into one error component",
-        "ge": -20.0, "le": 10.0, "min_items": 2, "max_items": 2})
+        "ge": -15.0, "le": 6.0, "min_items": 2, "max_items": 2})
     max_pole: float = _opt(1000.0, "1/s", "largest |eigenvalue| of A - LC on the grid an "
                            "iterate may have to be selected (stiffness: integration at "
-                           "1 kHz with RK4 needs < 2800)", gt=0.0)
+                           "1 kHz with RK4 needs < 2800)", gt=0.0, le=1e7)
     settling_check: bool = field(default=True, metadata={
         "doc": "the selected gains must also settle within max_settling in the two "
                "closed-loop runs of design/simulate.py settling_times"})
     max_settling: float = _opt(5.0, "s", "settling bound (|mu_hat - mu| < 0.05) of the "
                                "selected gains: rise 0.5 -> 0.9 and step 0.9 -> 0.4",
-                               gt=0.0)
+                               gt=0.0, le=600.0)
     settling_candidates: int = _opt(3, "-", "best pole-admissible iterates per start the "
                                     "settling check (and repair) is applied to",
                                     ge=1, le=100)
     settling_k4_decades: float = _opt(1.0, "-", "largest log10 increase of k4 of the "
                                       "settling repair", ge=0.0, le=5.0)
     settling_k4_tol: float = _opt(0.02, "-", "bisection tolerance of the repair in "
-                                  "log10 k4", gt=0.0)
-    temperature: float = _opt(1.0, "1/s", "logistic width on the normalised margin", gt=0.0)
+                                  "log10 k4", ge=1e-6, le=1.0)
+    temperature: float = _opt(1.0, "1/s", "logistic width on the normalised margin",
+                              ge=1e-6, le=1e6)
     starts: tuple[str, ...] = field(default=("paper", "unit"), metadata={
         "doc": "named starts", "choices": NAMED_STARTS, "min_items": 0})
     n_random_starts: int = _opt(0, "-", "extra starts uniform in the log box", ge=0, le=100)
-    seed: int = _opt(0, "-", "seed of the random starts")
+    seed: int = _opt(0, "-", "seed of the random starts", ge=0)
     paper_gains: str = field(default="paper_eq22", metadata={
         "doc": "gains file (packaged name or path) of the 'paper' start and metric"})
 
@@ -195,9 +197,12 @@ class DesignSettings:
         "doc": "admissible estimates: positive mu_hat >= mu_hat_min; model: also "
                "mu_hat <= mu_max and |alpha_f_hat| <= alpha_f,sl(mu_hat)",
         "choices": ESTIMATE_RANGES})
-    d_factor: float = _opt(0.01, "-", "d = d_factor * ||P||_2 (paper: 0.01)", ge=0.0)
-    eps1_factor: float = _opt(0.15, "-", "eps1 = eps1_factor * eps_max (paper: 0.15)", gt=0.0)
-    eps2_factor: float = _opt(0.5, "-", "eps2 = eps2_factor * eps_max (paper: 0.5)", gt=0.0)
+    d_factor: float = _opt(0.01, "-", "d = d_factor * ||P||_2 (paper: 0.01)", ge=0.0,
+                           le=100.0)
+    eps1_factor: float = _opt(0.15, "-", "eps1 = eps1_factor * eps_max (paper: 0.15)",
+                              ge=1e-6, le=100.0)
+    eps2_factor: float = _opt(0.5, "-", "eps2 = eps2_factor * eps_max (paper: 0.5)",
+                              ge=1e-6, le=100.0)
     mu_hat_min: float = _opt(0.02, "-", "errors putting mu_hat below this are not sampled",
                              ge=0.0, lt=1.0)
     grid: GridSettings = field(default=None, metadata={"doc": "optimisation grid"})
@@ -225,4 +230,9 @@ class DesignSettings:
                                        f"eps2_factor = {self.eps2_factor}"))
         if not self.search.log10_lower < self.search.log10_upper:
             out.append(("search.log10_lower", "must be < search.log10_upper"))
+        top = self.search.log10_upper + self.search.settling_k4_decades
+        if top > 6.0:
+            out.append(("search.settling_k4_decades",
+                        f"search.log10_upper + settling_k4_decades = {top:g} must be <= 6 "
+                        "(gains are limited to 1e+6)"))
         return out

@@ -35,6 +35,7 @@ from types import MappingProxyType
 from typing import Any
 
 from frictionlab.config import ConfigError, load_dataclass
+from frictionlab.input_files import excerpt
 from frictionlab.models.signals import CANONICAL_COLUMNS, channel
 
 __all__ = [
@@ -101,6 +102,16 @@ _RATIO_COLUMNS = ("delta", "delta_dot")
 _SPEC_KEYS = ("source", "unit", "scale", "offset", "steering_ratio")
 _TOP_KEYS = ("channels", "rate", "max_bridge")
 _NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+MAX_FACTOR = 1e9
+"""Largest ``|scale|`` and ``|offset|`` of a channel (and smallest ``|scale|``, 1e-9): keeps
+the converted values finite and meaningful."""
+
+MIN_STEERING_RATIO, MAX_STEERING_RATIO = 1.0, 100.0
+"""Accepted ``steering_ratio`` range [-]."""
+
+MAX_SOURCE_NAME = 256
+"""Longest source channel name [characters]."""
 
 
 def unit(name: str) -> Unit:
@@ -184,7 +195,7 @@ class _MapFile:
     """Top level of a channel-map file (validated by :func:`load_dataclass`)."""
 
     channels: Any = field(metadata={"free_mapping": True, "doc": "canonical -> source"})
-    rate: float | None = field(default=None, metadata={"gt": 0.0, "le": 100000.0,
+    rate: float | None = field(default=None, metadata={"ge": 10.0, "le": 5000.0,
                                                        "unit": "Hz"})
     max_bridge: float | None = field(default=None, metadata={"ge": 0.0, "le": 60.0,
                                                              "unit": "s"})
@@ -258,14 +269,21 @@ def _resolve(path: str | os.PathLike[str]) -> Path:
     return p  # load_dataclass reports "file not found"
 
 
-def _number(value: Any, shown: str, key: str, *, positive: bool = False) -> float:
+def _number(value: Any, shown: str, key: str, *, positive: bool = False,
+            limit: float = MAX_FACTOR) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(shown, key, f"expected a number, got {value!r}")
-    num = float(value)
+        raise ConfigError(shown, key, f"expected a number, got {excerpt(value)}")
+    try:
+        num = float(value)
+    except OverflowError:
+        raise ConfigError(shown, key, f"must be a finite number, got {excerpt(value, 40)}"
+                          ) from None
     if not math.isfinite(num):
         raise ConfigError(shown, key, f"must be a finite number, got {num!r}")
     if positive and num <= 0.0:
         raise ConfigError(shown, key, f"must be > 0, got {num!r}")
+    if not abs(num) <= limit:
+        raise ConfigError(shown, key, f"|value| must be <= {limit:g}, got {num!r}")
     return num
 
 
@@ -274,25 +292,30 @@ def _spec(column: str, data: Any, shown: str) -> ChannelSpec:
     if column not in CANONICAL_COLUMNS:
         close = difflib.get_close_matches(str(column), CANONICAL_COLUMNS, n=1)
         hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise ConfigError(shown, key, f"unknown canonical column {column!r} "
+        raise ConfigError(shown, key, f"unknown canonical column {excerpt(column, 40)} "
                                       f"(canonical columns: {', '.join(CANONICAL_COLUMNS)}){hint}")
     if isinstance(data, str):  # short form: `vx: VehSpd` (SI unit)
         data = {"source": data}
     if not isinstance(data, Mapping):
-        raise ConfigError(shown, key, f"expected a mapping with 'source' and 'unit', got {data!r}")
+        raise ConfigError(shown, key, f"expected a mapping with 'source' and 'unit', got "
+                                      f"{excerpt(data)}")
     for k in data:
         if k not in _SPEC_KEYS:
-            raise ConfigError(shown, f"{key}.{k}",
+            raise ConfigError(shown, f"{key}.{str(k)[:40]}",
                               f"unknown key (expected one of: {', '.join(_SPEC_KEYS)})")
     src = data.get("source")
     if not isinstance(src, str) or not src.strip():
         raise ConfigError(shown, f"{key}.source", f"missing or empty source channel name, "
-                                                  f"got {src!r}")
+                                                  f"got {excerpt(src)}")
+    if len(src.strip()) > MAX_SOURCE_NAME or not src.isprintable():
+        raise ConfigError(shown, f"{key}.source", f"a channel name must be printable and at "
+                                                  f"most {MAX_SOURCE_NAME} characters, got "
+                                                  f"{excerpt(src)}")
     si = channel(column).unit
     unit_name = data.get("unit", si)
     if not isinstance(unit_name, str) or unit_name not in UNITS:
         raise ConfigError(shown, f"{key}.unit",
-                          f"unknown unit {unit_name!r} (known: {', '.join(UNITS)})")
+                          f"unknown unit {excerpt(unit_name, 40)} (known: {', '.join(UNITS)})")
     want = dimension_of(column)
     if UNITS[unit_name].dimension != want:
         raise ConfigError(shown, f"{key}.unit",
@@ -300,8 +323,9 @@ def _spec(column: str, data: Any, shown: str) -> ChannelSpec:
                           f"{UNITS[unit_name].dimension.replace('_', ' ')}, but {column!r} "
                           f"measures {want.replace('_', ' ')} (in {si})")
     scale = _number(data.get("scale", 1.0), shown, f"{key}.scale")
-    if scale == 0.0:
-        raise ConfigError(shown, f"{key}.scale", "must not be 0")
+    if abs(scale) < 1.0 / MAX_FACTOR:
+        raise ConfigError(shown, f"{key}.scale", f"must not be 0 (|scale| >= "
+                                                 f"{1.0 / MAX_FACTOR:g}), got {scale!r}")
     offset = _number(data.get("offset", 0.0), shown, f"{key}.offset")
     ratio = data.get("steering_ratio")
     if ratio is not None:
@@ -310,6 +334,10 @@ def _spec(column: str, data: Any, shown: str) -> ChannelSpec:
                               f"only for {', '.join(_RATIO_COLUMNS)} (a steering-wheel angle "
                               "or rate); use 'scale' for other columns")
         ratio = _number(ratio, shown, f"{key}.steering_ratio", positive=True)
+        if not MIN_STEERING_RATIO <= ratio <= MAX_STEERING_RATIO:
+            raise ConfigError(shown, f"{key}.steering_ratio",
+                              f"must be {MIN_STEERING_RATIO:g}-{MAX_STEERING_RATIO:g} (a "
+                              f"steering-wheel to road-wheel ratio), got {ratio!r}")
     return ChannelSpec(column, src.strip(), unit_name, scale, offset, ratio)
 
 

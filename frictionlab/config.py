@@ -25,7 +25,14 @@ for example::
 
 Notes
 -----
-Files are parsed with :func:`yaml.safe_load`, i.e. YAML 1.1: a number in exponent
+A file must be a regular file of at most :data:`~frictionlab.input_files.MAX_CONFIG_BYTES`
+(1 MiB; :func:`frictionlab.input_files.read_bounded`). YAML aliases are limited
+(:data:`MAX_YAML_ALIASES`, none recursive, expanding to at most :data:`MAX_YAML_NODES`
+values) and nesting to :data:`MAX_YAML_DEPTH` levels (``_ConfigLoader``), so that a
+"billion laughs" file or 5 000 nested brackets are a clear error, not a hang or a
+``RecursionError``; messages quote at most a short, escaped excerpt of the file.
+
+Files are parsed with PyYAML's safe loader, i.e. YAML 1.1: a number in exponent
 notation needs a dot and a signed exponent to be read as a number (``1.65e+6``, not
 ``1.65e6``, which YAML 1.1 reads as a string).  Such strings are rejected with a hint
 instead of being converted silently.  Duplicate keys in a mapping, which PyYAML would
@@ -41,7 +48,6 @@ import os
 import re
 import types
 import typing
-import uuid
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -49,6 +55,13 @@ from typing import TYPE_CHECKING, Any, TypeVar, Union
 
 import yaml
 
+from frictionlab.input_files import (
+    MAX_CONFIG_BYTES,
+    InputFileError,
+    clip,
+    excerpt,
+    read_bounded,
+)
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 
 if TYPE_CHECKING:
@@ -83,6 +96,15 @@ DEFAULT_VEHICLE = "jaguar_s_type"
 DEFAULT_GAINS = "paper_eq22"
 """Packaged observer gains of the paper (Eq. 22)."""
 
+MAX_YAML_DEPTH = 32
+"""Deepest nesting of mappings and lists in a config file (the packaged ones use 4)."""
+
+MAX_YAML_ALIASES = 100
+"""Most YAML aliases (``*name``) in a config file; none may be recursive."""
+
+MAX_YAML_NODES = 100_000
+"""Most values (scalars, lists, mappings) a config file's aliases may expand it to."""
+
 _NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 _YAML11_FLOAT_HINT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
@@ -114,7 +136,9 @@ class ConfigError(ValueError):
         self.path = path
         self.key = key
         self.message = message
-        where = f"{path}: key '{key}': " if key else f"{path}: "
+        shown_key = key if key is None or len(key) <= 120 else key[:117] + "..."
+        shown_path = path if str(path).isprintable() else excerpt(str(path), 200)
+        where = f"{shown_path}: key '{shown_key}': " if key else f"{shown_path}: "
         super().__init__(where + message)
 
 
@@ -160,23 +184,145 @@ def load_dataclass(path: PathArg, cls: type[T], *, section: str | None = None) -
     return _build(cls, data, _Ctx(shown), prefix)
 
 
-def _read_yaml(path: PathArg, shown: str) -> dict[Any, Any]:
-    res = Path(path) if isinstance(path, str | os.PathLike) else path
-    try:
-        text = res.read_text(encoding="utf-8")
+def _read_bytes(path: PathArg, shown: str) -> bytes:
+    """The file's bytes: a regular file of at most :data:`MAX_CONFIG_BYTES`."""
+    if isinstance(path, str | os.PathLike):
+        try:
+            return read_bounded(path, MAX_CONFIG_BYTES, "config")
+        except InputFileError as exc:
+            problem = "file not found" if exc.problem == "no such file" else exc.problem
+            raise ConfigError(shown, None, problem) from None
+    try:  # a packaged resource (importlib.resources Traversable)
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(shown, None, "file not found") from None
     except IsADirectoryError:
-        raise ConfigError(shown, None, "is a directory, not a YAML file") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(shown, None, f"not UTF-8 text ({exc.reason})") from None
+        raise ConfigError(shown, None, "is a directory, not a config file") from None
     except OSError as exc:
         raise ConfigError(shown, None, f"cannot read file ({exc.strerror or exc})") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(shown, None, f"is larger than the limit of "
+                                       f"{MAX_CONFIG_BYTES >> 20} MiB for a config file")
+    return raw
+
+
+class _Refused(yaml.YAMLError):
+    """A construct frictionlab configs do not accept (an alias, too deep a nesting)."""
+
+    def __init__(self, problem: str, mark: yaml.Mark | None) -> None:
+        super().__init__(problem)
+        self.problem = problem
+        self.problem_mark = mark
+
+
+class _ConfigLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` with bounded aliases and nesting.
+
+    Checked while composing, before any node is built or walked: at most
+    :data:`MAX_YAML_ALIASES` aliases, none recursive (``&m [*m]``), and mappings and
+    lists nested at most :data:`MAX_YAML_DEPTH` levels deep (5 000 nested brackets fail
+    at once instead of exhausting the recursion limit). :func:`_check_expansion` then
+    bounds what the aliases expand to ("billion laughs").
+    """
+
+    _depth = 0
+    _aliases = 0
+    _open: frozenset[str] = frozenset()  # anchors of the collections being composed
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            self._aliases += 1
+            where = f"alias *{event.anchor[:40]} at line {event.start_mark.line + 1}"
+            if self._aliases > MAX_YAML_ALIASES:
+                raise _Refused(f"more than {MAX_YAML_ALIASES} YAML aliases ({where}); write "
+                               "the values out", event.start_mark)
+            if event.anchor in self._open:
+                raise _Refused(f"recursive YAML alias ({where}: inside its own anchor)",
+                               event.start_mark)
+            return super().compose_node(parent, index)
+        if not self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent):
+            return super().compose_node(parent, index)
+        event = self.peek_event()
+        if self._depth >= MAX_YAML_DEPTH:
+            raise _Refused(f"mappings and lists nested deeper than {MAX_YAML_DEPTH} levels "
+                           f"(at line {event.start_mark.line + 1})", event.start_mark)
+        self._depth += 1
+        if event.anchor:
+            self._open = self._open | {event.anchor}
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+            if event.anchor:
+                self._open = self._open - {event.anchor}
+
+
+def _check_expansion(root: yaml.Node) -> None:
+    """Refuse a document whose aliases expand it beyond :data:`MAX_YAML_NODES` nodes or
+    :data:`MAX_YAML_DEPTH` levels (iterative, each distinct node visited once)."""
+    size: dict[int, int] = {}
+    depth: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in size:
+            continue
+        if isinstance(node, yaml.MappingNode):
+            children = [n for pair in node.value for n in pair]
+        elif isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        else:
+            children = []
+        if not children_done:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in size)
+            continue
+        size[id(node)] = 1 + sum(size[id(c)] for c in children)
+        depth[id(node)] = (1 + max((depth[id(c)] for c in children), default=0)
+                           if isinstance(node, yaml.CollectionNode) else 0)
+        mark = node.start_mark
+        if size[id(node)] > MAX_YAML_NODES:
+            raise _Refused(f"YAML aliases expand the document to more than {MAX_YAML_NODES} "
+                           f"values (at line {mark.line + 1}); write the values out", mark)
+        if depth[id(node)] > MAX_YAML_DEPTH:
+            raise _Refused(f"YAML aliases nest mappings and lists deeper than "
+                           f"{MAX_YAML_DEPTH} levels (at line {mark.line + 1})", mark)
+
+
+def _read_yaml(path: PathArg, shown: str) -> dict[Any, Any]:
+    raw = _read_bytes(path, shown)
     try:
-        data = yaml.safe_load(text)
-        _check_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), shown, "")
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(shown, None, f"not UTF-8 text ({exc.reason} at byte "
+                                       f"{exc.start}); is this a YAML file?") from None
+    try:
+        loader = _ConfigLoader(text)
+    except yaml.reader.ReaderError as exc:  # a control character: binary, not YAML
+        raise ConfigError(shown, None, f"not a YAML text file: {clip(exc.reason, 80)} "
+                                       f"(character {exc.position})") from None
+    try:
+        node = loader.get_single_node()
+        if node is not None and loader._aliases:
+            _check_expansion(node)
+        data = loader.construct_document(node) if node is not None else None
+        _check_duplicate_keys(node, shown, "")
+    except _Refused as exc:
+        raise ConfigError(shown, None, exc.problem) from None
     except yaml.YAMLError as exc:
         raise ConfigError(shown, None, _yaml_error_message(exc, text)) from None
+    except RecursionError:
+        raise ConfigError(shown, None, "nested too deeply to read") from None
+    except ConfigError:
+        raise
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. int() of 5000 digits
+        problem = ("a number with thousands of digits" if "digits" in str(exc)
+                   else clip(str(exc)))
+        raise ConfigError(shown, None, f"not valid YAML: {problem}") from None
+    finally:
+        loader.dispose()
     if data is None:
         raise ConfigError(shown, None, "file is empty (expected a mapping of keys)")
     if not isinstance(data, dict):
@@ -188,12 +334,13 @@ def _read_yaml(path: PathArg, shown: str) -> dict[Any, Any]:
 def _yaml_error_message(exc: yaml.YAMLError, text: str) -> str:
     mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
     problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    problem = clip(problem)
     if mark is None:
         return f"not valid YAML: {problem}"
     lines = text.splitlines()
     source = lines[mark.line].strip() if 0 <= mark.line < len(lines) else ""
     where = f"line {mark.line + 1}, column {mark.column + 1}"
-    shown_line = f" in line {source!r}" if source else ""
+    shown_line = f" in line {excerpt(source)}" if source else ""
     return f"not valid YAML at {where}: {problem}{shown_line}"
 
 
@@ -232,11 +379,11 @@ def _kind(value: Any) -> str:
     if isinstance(value, bool):
         return f"boolean {str(value).lower()}"
     if isinstance(value, int):
-        return f"integer {value}"
+        return f"integer {excerpt(value, 40)}"
     if isinstance(value, float):
         return f"number {value!r}"
     if isinstance(value, str):
-        return f"string {value!r}"
+        return f"string {excerpt(value)}"
     if isinstance(value, Mapping):
         return "a mapping"
     if isinstance(value, list | tuple):
@@ -251,10 +398,12 @@ def _build(cls: type[T], data: Any, ctx: _Ctx, prefix: str) -> T:
     names = [f.name for f in fields]
     for k in data:
         if k not in names:
-            close = difflib.get_close_matches(str(k), names, n=1)
+            text = str(k) if isinstance(k, str) else excerpt(k, 40)
+            close = difflib.get_close_matches(text, names, n=1) if len(text) <= 100 else []
             hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ctx.error(_join(prefix, str(k)),
-                            f"unknown key '{k}' (expected one of: {', '.join(names)}){hint}")
+            raise ctx.error(_join(prefix, text[:100]),
+                            f"unknown key {excerpt(text, 60)} (expected one of: "
+                            f"{', '.join(names)}){hint}")
     hints = typing.get_type_hints(cls)
     kwargs: dict[str, Any] = {}
     for f in fields:
@@ -315,7 +464,7 @@ def _convert(value: Any, tp: Any, meta: Mapping[str, Any], ctx: _Ctx, key: str) 
         choices = meta.get("choices")
         if choices is not None and value not in choices:
             raise ctx.error(key, f"must be one of: {', '.join(map(str, choices))}; "
-                                 f"got {value!r}")
+                                 f"got {excerpt(value)}")
         return value
     raise TypeError(f"unsupported annotation {tp!r} for {key}")
 
@@ -358,15 +507,21 @@ def _convert_number(value: Any, tp: type, meta: Mapping[str, Any], ctx: _Ctx,
     if tp is int:
         if not isinstance(value, int):
             raise ctx.error(key, f"expected an integer{unit_txt}, got {_kind(value)}")
+        if not -(2**63) <= value < 2**63:
+            raise ctx.error(key, f"must be a 64-bit integer{unit_txt}, got {_kind(value)}")
         num: float | int = value
     else:
-        num = float(value)
+        try:
+            num = float(value)
+        except OverflowError:  # an integer beyond float64 (e.g. 400 digits)
+            raise ctx.error(key, f"must be a finite number{unit_txt}, got {_kind(value)} "
+                                 "(beyond the float64 range)") from None
         if not math.isfinite(num):
             raise ctx.error(key, f"must be a finite number{unit_txt}, got {num!r}")
     for name, op, ok in _BOUNDS:
         bound = meta.get(name)
         if bound is not None and not ok(num, bound):
-            raise ctx.error(key, f"must be {op} {bound:g}, got {num!r}{unit_txt}")
+            raise ctx.error(key, f"must be {op} {bound:g}, got {excerpt(num, 40)}{unit_txt}")
     return num
 
 
@@ -436,6 +591,8 @@ def resolve_config(name_or_path: PathArg, kind: str) -> Path | Traversable:
         candidate = folder / f"{stem}.yaml"
         if candidate.is_file():
             return candidate
+        if path.is_symlink() or path.exists():
+            return path  # a directory, FIFO, device, dangling link: the loader says which
         known = ", ".join(available_configs(kind)) or "none"
         raise ConfigError(text, None, f"no such file, and no packaged {kind} "
                                       f"configuration of that name (packaged: {known})")
@@ -575,17 +732,8 @@ def save_yaml(obj: Any, path: str | os.PathLike[str], *, header: str | None = No
                           allow_unicode=True)
     if header:
         text = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines()) + text
-    target = Path(path)
-    tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
-    # os.open with 0o666 lets the umask decide the mode, like a normal open().
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return target
+    from frictionlab.output_files import write_text_atomic
+
+    # a new file's mode is 0o666 minus the umask, like a normal open(); temp file removed
+    # on any failure
+    return write_text_atomic(Path(path), text)

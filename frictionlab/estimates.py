@@ -1,23 +1,30 @@
-"""Estimate files: ``t, mu_hat, alpha_f_hat, mode, mu_lower`` (pinned columns).
+"""Estimate files: ``t, mu_hat, alpha_f_hat, mode, mu_lower`` (pinned columns), then
+``rejected`` (bit mask of the measurements the glitch gate replaced in that sample, bit
+``i`` is ``MEAS_NAMES[i]``; :mod:`frictionlab.runtime.gate`).  Readers take the pinned
+columns first and ignore extra columns they do not know.
 
 ``mode`` is written by name (:data:`frictionlab.runtime.modes.MODES`).  Files are
-written through a temporary file and an atomic rename.
+written through a temporary file and an atomic rename
+(:func:`frictionlab.output_files.atomic_file`).
 """
 
 from __future__ import annotations
 
 import csv
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from frictionlab.errors import UserInputError
+from frictionlab.output_files import atomic_file
 from frictionlab.runtime.api import EstimateResult
 from frictionlab.runtime.modes import MODES
 
 ESTIMATE_COLUMNS = ("t", "mu_hat", "alpha_f_hat", "mode", "mu_lower")
+"""The pinned columns, in this order."""
+EXTRA_COLUMNS = ("rejected",)
+"""Optional columns after the pinned ones."""
 
 
 def write_estimate(result: EstimateResult, path: str | os.PathLike[str]) -> Path:
@@ -26,21 +33,33 @@ def write_estimate(result: EstimateResult, path: str | os.PathLike[str]) -> Path
     if path.suffix.lower() != ".csv":
         raise UserInputError(f"{path}: an estimate file must end in .csv")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(ESTIMATE_COLUMNS)
-            for row in zip(result.t, result.mu_hat, result.alpha_f_hat, result.mode_names,
-                           result.mu_lower, strict=True):
-                w.writerow([repr(float(row[0])), repr(float(row[1])), repr(float(row[2])),
-                            row[3], repr(float(row[4]))])
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    rejected = (np.zeros(len(result.t), dtype=np.int64) if result.rejected is None
+                else np.asarray(np.round(result.rejected), dtype=np.int64))
+    with atomic_file(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(ESTIMATE_COLUMNS + EXTRA_COLUMNS)
+        for row in zip(result.t, result.mu_hat, result.alpha_f_hat, result.mode_names,
+                       result.mu_lower, rejected, strict=True):
+            w.writerow([repr(float(row[0])), repr(float(row[1])), repr(float(row[2])),
+                        row[3], repr(float(row[4])), int(row[5])])
     return path
+
+
+def is_estimate_file(path: str | os.PathLike[str]) -> bool:
+    """True if ``path`` looks like a file :func:`write_estimate` wrote: its first line is
+    exactly ``t,mu_hat,alpha_f_hat,mode,mu_lower,rejected``.
+
+    The recogniser of ``estimate --out`` (:func:`frictionlab.output_files.refuse_foreign_file`):
+    a CSV has no place for a signature, so an estimate file edited by hand, or written
+    by another program with exactly this header, counts as the tool's; any other header
+    (the five pinned columns alone, extra columns) does not.
+    """
+    try:
+        with open(path, "rb") as fh:
+            first = fh.readline(4096)
+    except OSError:
+        return False
+    return first.rstrip(b"\r\n") == ",".join(ESTIMATE_COLUMNS + EXTRA_COLUMNS).encode()
 
 
 def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
@@ -57,12 +76,16 @@ def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
             rows = list(csv.reader(fh))
     except OSError as exc:
         raise UserInputError(f"{path}: cannot read ({exc.strerror})") from None
-    if not rows or tuple(c.strip() for c in rows[0]) != ESTIMATE_COLUMNS:
-        raise UserInputError(f"{path}: header must be {','.join(ESTIMATE_COLUMNS)}")
+    header = tuple(c.strip() for c in rows[0]) if rows else ()
+    if header[:len(ESTIMATE_COLUMNS)] != ESTIMATE_COLUMNS:
+        raise UserInputError(f"{path}: header must start with {','.join(ESTIMATE_COLUMNS)}")
+    i_rej = header.index("rejected") if "rejected" in header else None
     cols: list[list[float]] = [[], [], [], [], []]
+    rej: list[float] = []
     for i, row in enumerate(rows[1:]):
-        if len(row) != 5:
-            raise UserInputError(f"{path}: row {i}: expected 5 fields, got {len(row)}")
+        if len(row) != len(header):
+            raise UserInputError(f"{path}: row {i}: expected {len(header)} fields, "
+                                 f"got {len(row)}")
         try:
             vals = [float(row[0]), float(row[1]), float(row[2]), MODES.index(row[3].strip()),
                     float(row[4])]
@@ -71,5 +94,11 @@ def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
                                  f"(modes: {', '.join(MODES)})") from None
         for c, v in zip(cols, vals, strict=True):
             c.append(v)
+        if i_rej is not None:
+            try:
+                rej.append(float(int(row[i_rej])))
+            except ValueError:
+                raise UserInputError(f"{path}: row {i}: column 'rejected' must be an "
+                                     "integer bit mask") from None
     arr = [np.asarray(c, dtype=float) for c in cols]
-    return EstimateResult(*arr)
+    return EstimateResult(*arr, rejected=np.asarray(rej) if i_rej is not None else None)

@@ -32,7 +32,10 @@ from pathlib import Path
 import numpy as np
 
 from frictionlab.channels import ChannelMap, ChannelSpec, identity_map, load_channel_map
+from frictionlab.input_files import excerpt
 from frictionlab.logs import (
+    MAX_RATE,
+    MIN_RATE,
     ExtraColumnsWarning,
     Log,
     LogError,
@@ -40,6 +43,7 @@ from frictionlab.logs import (
     _check_time,
     _first_run,
     _fmt,
+    check_time_base,
     log_header,
     read_table,
 )
@@ -207,7 +211,7 @@ def _uses(require: str | Iterable[str]) -> tuple[str, ...]:
 
 def _listed(names: Iterable[str]) -> str:
     names = list(names)
-    text = ", ".join(repr(n) for n in names[:30])
+    text = ", ".join(excerpt(n, 40) for n in names[:30])
     return text + (f", ... ({len(names)} in all)" if len(names) > 30 else "") or "nothing"
 
 
@@ -235,6 +239,7 @@ def _read_table_source(path: Path, cmap: ChannelMap | None, notes: list[str]
     data = read_table(path, [t_spec.source, *(s.source for s in cmap.channels.values())])
     t = t_spec.convert(data[t_spec.source])
     _check_time_column(t, path, "t")
+    check_time_base(t, path)
     raw = {col: (t, spec.convert(data[spec.source]))
            for col, spec in cmap.channels.items() if col != "t"}
     return cmap, raw, t
@@ -433,8 +438,8 @@ def load_measurements(
     """
     path = Path(path)
     uses = _uses(require)
-    if rate is not None and not (np.isfinite(rate) and rate > 0):
-        raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
+    if rate is not None and not (np.isfinite(rate) and MIN_RATE <= rate <= MAX_RATE):
+        raise ValueError(f"rate must be {MIN_RATE:g}-{MAX_RATE:g} Hz, got {rate!r}")
     if max_bridge is not None and not (np.isfinite(max_bridge) and max_bridge >= 0):
         raise ValueError(f"max_bridge must be >= 0 s, got {max_bridge!r}")
     cmap = (channel_map if isinstance(channel_map, ChannelMap) or channel_map is None
@@ -466,6 +471,8 @@ def load_measurements(
     if grid_rate is None and shared and stamps:
         grid = stamps[0]
         used_rate = None
+        if t_table is None:  # MDF, one time base (a table's 't' was checked when read)
+            check_time_base(grid, path, advice="check the MDF master (time) channel")
     else:
         if grid_rate is None:
             periods = [_period(t[np.isfinite(v)]) for t, v in raw.values()]
@@ -474,6 +481,11 @@ def load_measurements(
                 raise LogError("cannot infer a sample rate (fewer than two samples per "
                                "channel); give 'rate' in the channel map", path)
             grid_rate = 1.0 / min(periods)
+            if not MIN_RATE * (1 - 1e-6) <= grid_rate <= MAX_RATE * (1 + 1e-6):
+                raise LogError(f"the fastest channel is sampled at {grid_rate:.3g} Hz, "
+                               f"outside the plausible {MIN_RATE:g} Hz-{MAX_RATE / 1000:g} "
+                               "kHz: check the time stamps, or give 'rate' in the channel "
+                               "map", path, column="t")
             notes.append(f"channels have different time stamps: aligned on "
                          f"{grid_rate:.6g} Hz (the fastest channel; set 'rate' in the map)")
         t0 = min(float(t[0]) for t in stamps)

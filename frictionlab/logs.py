@@ -15,10 +15,8 @@ file are not counted.
 from __future__ import annotations
 
 import codecs
-import contextlib
 import csv
 import os
-import tempfile
 import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -32,6 +30,7 @@ import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
+from frictionlab.input_files import InputFileError, check_log_file
 from frictionlab.models.signals import (
     CANONICAL_COLUMNS,
     REQUIREMENTS,
@@ -110,7 +109,10 @@ class LogError(ValueError):
         if self._located and self.rows is not None:
             first, last = self.rows
             where.append(f"row {first}" if first == last else f"rows {first}-{last}")
-        parts = [str(self.path)] if self.path is not None else []
+        shown = str(self.path) if self.path is not None else None
+        if shown is not None and not shown.isprintable():  # a newline must not split the line
+            shown = repr(shown)
+        parts = [shown] if shown is not None else []
         if where:
             parts.append(" ".join(where))
         parts.append(self.problem)
@@ -419,6 +421,86 @@ def _check_finite(
     )
 
 
+MIN_RATE = 10.0
+"""Lowest plausible nominal sample rate of a log [Hz] (:func:`check_time_base`)."""
+
+MAX_RATE = 5000.0
+"""Highest plausible nominal sample rate of a log [Hz] (:func:`check_time_base`)."""
+
+_TIME_UNITS = (
+    ("milliseconds", 1e-3, "ms"),
+    ("microseconds", 1e-6, "us"),
+    ("nanoseconds", 1e-9, None),
+    ("minutes", 60.0, None),
+    ("hours", 3600.0, None),
+)
+"""Time units a mistaken ``t`` column is tested against: (name, seconds per unit,
+channel-map unit spelling or None)."""
+
+
+def nominal_rate(t: np.ndarray) -> float:
+    """Nominal sample rate [Hz]: 1 / the median interval of `t` (0.0 for < 2 samples).
+
+    The median ignores gaps: a single huge jump of the time stamps is a gap (bridged or
+    held by :mod:`frictionlab.ingest`), not a change of rate.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if t.shape[0] < 2:
+        return 0.0
+    dt = float(np.median(np.diff(t)))
+    return 1.0 / dt if dt > 0.0 else float("inf")
+
+
+def check_time_base(t: np.ndarray, path: str | os.PathLike[str] | None = None,
+                    column: str = "t", advice: str | None = None) -> None:
+    """Require a plausible nominal rate, :data:`MIN_RATE` to :data:`MAX_RATE` Hz.
+
+    A rate outside that range almost always means ``t`` is not in seconds; the message
+    names the likely unit (a median interval of 10 reads as milliseconds, 1e4 as
+    microseconds, 2.8e-6 as hours). `t` must already be strictly increasing and
+    finite; fewer than two samples are not checked. The rate comes from the median
+    interval (:func:`nominal_rate`), so one huge jump in `t` is a gap, not a rate.
+
+    Parameters
+    ----------
+    t : ndarray
+        Time stamps, supposedly in seconds.
+    path : str or Path, optional
+        For the message.
+    column : str
+        Column named in the message.
+    advice : str, optional
+        What to do, in place of "convert it to seconds, or map 't' with unit: ms in a
+        channel map".
+
+    Raises
+    ------
+    LogError
+        On column `column`, naming the nominal rate, the median interval and the likely
+        unit.
+    """
+    rate = nominal_rate(t)
+    if t.shape[0] < 2 or MIN_RATE * (1 - 1e-6) <= rate <= MAX_RATE * (1 + 1e-6):
+        return
+    # the units that would put the rate in range, the one nearest 100 Hz first
+    guesses = sorted((abs(float(np.log10(rate / factor / 100.0))), name, factor, spelled)
+                     for name, factor, spelled in _TIME_UNITS
+                     if MIN_RATE <= rate / factor <= MAX_RATE)
+    if guesses:
+        _, name, factor, spelled = guesses[0]
+        fix = advice or (f"convert it to seconds, or map 't' with unit: {spelled} in a "
+                         "channel map" if spelled else "convert it to seconds")
+        note = f"{column} looks like {name} ({rate / factor:.3g} Hz if it is); {fix}"
+    else:
+        note = advice or "check the time unit (expected seconds) and the sample rate"
+    raise LogError(
+        f"nominal sample rate {rate:.3g} Hz (median interval {1.0 / rate:.3g}) is outside "
+        f"the plausible {MIN_RATE:g} Hz-{MAX_RATE / 1000:g} kHz: {note}",
+        path,
+        column=column,
+    )
+
+
 def _check_time(t: np.ndarray, path: str | os.PathLike[str] | None = None) -> None:
     """Require strictly increasing time stamps."""
     if t.shape[0] < 2:
@@ -587,15 +669,41 @@ def _classify_header(
     return {name: where[0] for name, where in positions.items()}, extras
 
 
+MAX_HEADER_BYTES = 1 << 20
+"""Longest CSV header line [bytes] (1 MiB: some 30 000 channel names)."""
+
+
+def check_log_path(path: str | os.PathLike[str]) -> None:
+    """Refuse a log path that is not a regular file within the size limit.
+
+    See :mod:`frictionlab.input_files`: a missing file, a directory, a FIFO, a device
+    (a symlink to ``/dev/zero``), a socket, or a file larger than
+    :func:`~frictionlab.input_files.max_log_bytes` (4 GiB unless
+    ``FRICTIONLAB_MAX_LOG_BYTES`` says otherwise).
+
+    Raises
+    ------
+    LogError
+        Naming the file and the problem.
+    """
+    try:
+        check_log_file(path)
+    except InputFileError as exc:
+        raise LogError(exc.problem, path) from None
+
+
 def _read_csv_header(path: Path) -> tuple[list[str], int]:
     """Header names (stripped) and the length in bytes of the first line (0: nothing follows)."""
     try:
         with open(path, "rb") as f:
-            first = f.readline()
+            first = f.readline(MAX_HEADER_BYTES + 1)
     except OSError as exc:
         raise LogError(f"cannot read the file: {exc.strerror or exc}", path) from None
     if not first:
         raise LogError("the file is empty", path)
+    if len(first) > MAX_HEADER_BYTES:
+        raise LogError(f"the header line (line 1) is longer than {MAX_HEADER_BYTES >> 20} MiB; "
+                       "is this a CSV file?", path)
     line = first.split(b"\n", 1)[0].split(b"\r", 1)[0]
     terminated = len(line) < len(first)  # else the file is a single line without a line end
     if line.startswith(codecs.BOM_UTF8):
@@ -804,10 +912,7 @@ def read_log(path: str | os.PathLike[str], require: str | Iterable[str] = ("late
     path = Path(path)
     fmt = _format_of(path)
     uses = _uses_of(require)
-    if not path.exists():
-        raise LogError("no such file", path)
-    if path.is_dir():
-        raise LogError("is a directory, not a log file", path)
+    check_log_path(path)
     if fmt == "csv":
         columns, extras = _read_csv(path, uses)
     else:
@@ -849,10 +954,7 @@ def log_header(path: str | os.PathLike[str]) -> list[str]:
     """
     path = Path(path)
     fmt = _format_of(path)
-    if not path.exists():
-        raise LogError("no such file", path)
-    if path.is_dir():
-        raise LogError("is a directory, not a log file", path)
+    check_log_path(path)
     if fmt == "csv":
         return _read_csv_header(path)[0]
     try:
@@ -1014,23 +1116,11 @@ def write_log(log: Log | Mapping[str, Any], path: str | os.PathLike[str]) -> Pat
             log = Log.from_columns(log)
         except LogError as exc:
             raise LogError(exc.problem, path, exc.column, exc.rows, exc._located) from None
-    try:
-        mode = path.stat().st_mode & 0o7777
-    except OSError:
-        mode = 0o644
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            if fmt == "csv":
-                _write_csv(log, f)
-            else:
-                _write_parquet(log, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    from frictionlab.output_files import atomic_file
+
+    with atomic_file(path, "wb", new_mode=0o644) as f:  # temp file removed on any failure
+        if fmt == "csv":
+            _write_csv(log, f)
+        else:
+            _write_parquet(log, f)
     return path

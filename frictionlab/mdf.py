@@ -12,8 +12,10 @@ channel); :func:`read_signals` returns them per channel and
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -21,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from frictionlab.errors import UserInputError
-from frictionlab.logs import LogError
+from frictionlab.input_files import clip, excerpt
+from frictionlab.logs import LogError, check_log_path
 
 __all__ = ["MDF_SUFFIXES", "channel_names", "read_signals"]
 
@@ -41,18 +44,34 @@ def _asammdf() -> Any:
     return asammdf
 
 
+def _debug_unraisable(unraisable: Any) -> None:
+    _log.debug("ignored in %r: %s", unraisable.object, unraisable.exc_value)
+
+
 def _open(path: Path) -> Any:
+    """``asammdf.MDF(path)``, or a one-line :class:`LogError`.
+
+    When asammdf fails on a malformed (e.g. truncated) file, its half-initialised
+    ``MDF4`` object is freed with the exception and its ``__del__`` raises
+    (``AttributeError: ... '_file'``), which Python would print as an "Exception
+    ignored in ... __del__" traceback. The exception is released, and cycles collected,
+    here, with the unraisable hook logging at DEBUG level instead of printing.
+    """
     asammdf = _asammdf()
-    if not path.exists():
-        raise LogError("no such file", path)
-    if path.is_dir():
-        raise LogError("is a directory, not a log file", path)
+    check_log_path(path)
+    previous = sys.unraisablehook
+    sys.unraisablehook = _debug_unraisable
     try:
-        return asammdf.MDF(str(path))
-    # asammdf raises many exception types on malformed input (struct.error,
-    # MdfException, KeyError, IndexError, ...): any failure to parse is a bad file.
-    except Exception as exc:
-        raise LogError(f"not a readable MDF file: {type(exc).__name__}: {exc}", path) from None
+        try:
+            return asammdf.MDF(str(path))
+        # asammdf raises many exception types on malformed input (struct.error,
+        # MdfException, KeyError, IndexError, ...): any failure to parse is a bad file.
+        except Exception as exc:
+            problem = f"not a readable MDF file: {type(exc).__name__}: {clip(str(exc))}"
+        gc.collect()  # the half-built object may sit in a reference cycle
+    finally:
+        sys.unraisablehook = previous
+    raise LogError(problem, path)
 
 
 def channel_names(path: str | os.PathLike[str]) -> list[str]:
@@ -115,8 +134,8 @@ def read_signals(path: str | os.PathLike[str],
         for name in dict.fromkeys(names):
             where = mdf.channels_db.get(name)
             if not where:
-                listed = ", ".join(list(mdf.channels_db)[:30])
-                raise LogError(f"no channel {name!r} in the MDF file; it has: "
+                listed = ", ".join(clip(n, 40) for n in list(mdf.channels_db)[:30])
+                raise LogError(f"no channel {excerpt(name, 60)} in the MDF file; it has: "
                                f"{listed or 'nothing'}", path, column=name, located=False)
             if len(where) > 1:
                 _log.info("%s: channel %r appears in %d groups; reading group %d", path, name,

@@ -5,11 +5,22 @@ from the base -> design gains for the identified vehicle -> code generation ->
 simulate the evaluation maneuvers -> estimate with every method -> evaluate ->
 report.  Each stage writes its artefacts into the run folder and reports progress
 through a callback; the report is built from what the stages returned and wrote.
+
+The run folder (docs/real-logs.md, "What we promise") is the tool's: new, empty, or
+marked by an earlier run (:func:`frictionlab.output_files.prepare_output_folder`);
+any other non-empty folder is refused.  ``run-status.json`` says whether the run in
+it is ``running``, ``failed`` (with the stage) or ``complete``, and lists the files the
+run wrote.  At the start of a run the files of the earlier run (that list, and
+``report.md``, ``report.html``, ``summary.json``) are removed, so a failed or killed
+run never leaves an earlier run's report beside its own results; files the tool did
+not write are kept.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import platform
 import time
 import warnings
@@ -27,7 +38,12 @@ from frictionlab.estimates import write_estimate
 from frictionlab.evaluation import Evaluation, evaluate, penalised_delays
 from frictionlab.logs import Log, write_log
 from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
-from frictionlab.report import write_text_atomic
+from frictionlab.output_files import (
+    MARKER,
+    is_temp_name,
+    prepare_output_folder,
+    write_text_atomic,
+)
 from frictionlab.run_settings import RunSettings
 from frictionlab.runtime.modes import MODES
 from frictionlab.simulator.api import simulate
@@ -35,6 +51,18 @@ from frictionlab.simulator.settings import SimulatorSettings
 
 Progress = Callable[[str, str, float], None]
 """``progress(stage, message, seconds)``, called once per finished stage."""
+
+STAGES = ("setup", "simulate-id", "identify", "design", "codegen", "simulate-eval", "estimate",
+          "evaluate", "report", "summary")
+"""The stages of a run in order: ``setup`` (folders, configs) and ``summary`` (writing
+``summary.json``) are not reported through ``progress``; a failure is attributed to
+the stage running (``setup`` before the first, ``summary`` after ``report``)."""
+
+RUN_STATUS = "run-status.json"
+"""Status file of a run folder (``status``: running, failed or complete)."""
+
+RUN_RESULTS = ("report.md", "report.html", "summary.json")
+"""The results of a complete run: removed at the start of every run in the folder."""
 
 
 def load_run_settings(name_or_path: str | None, quick: bool) -> RunSettings:
@@ -77,6 +105,9 @@ def _as_log(columns) -> Log:
 def _stage(timings, report, name):
     class _Timer:
         def __enter__(self):
+            started = getattr(report, "started", None)  # RunFolder.begin via run_pipeline
+            if started is not None:
+                started(name)
             self.t0 = time.perf_counter()
             return self
 
@@ -91,9 +122,150 @@ def _stage(timings, report, name):
     return t
 
 
+class RunFolder:
+    """A run folder and its ``run-status.json`` (see the module notes)."""
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.status: dict = {}
+        self._since_ns = 0
+
+    @property
+    def status_path(self) -> Path:
+        """The status file."""
+        return self.out / RUN_STATUS
+
+    def start(self) -> None:
+        """Claim the folder, remove the earlier run's files, mark the run ``running``.
+
+        Raises
+        ------
+        OutputFolderError
+            A non-empty folder frictionlab did not create (nothing in it is touched).
+        """
+        prepare_output_folder(self.out, "run")
+        previous = self._read()
+        stale = set(RUN_RESULTS) | {f for f in previous.get("files", []) if isinstance(f, str)}
+        for rel in sorted(stale):
+            self._remove(rel)
+        self.status = {"status": "running", "stage": STAGES[0], "stages_done": [],
+                       "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                       "frictionlab_version": __version__, "error": None,
+                       "previous_run": previous.get("status"), "files": []}
+        self._write()
+        self._since_ns = self.status_path.stat().st_mtime_ns
+
+    def begin(self, stage: str) -> None:
+        """Record the stage now running (a failure is attributed to it)."""
+        self.status["stage"] = stage
+
+    def finished(self, stage: str) -> None:
+        """Record a finished stage (and the files written so far)."""
+        self.status["stages_done"].append(stage)
+        if stage in STAGES and STAGES.index(stage) + 1 < len(STAGES):
+            self.status["stage"] = STAGES[STAGES.index(stage) + 1]
+        self._write()
+
+    def failed(self, exc: BaseException) -> str:
+        """Record the failure of the current stage; returns the stage."""
+        stage = self.status.get("stage", STAGES[0])
+        text = str(exc) if not isinstance(exc, OSError) else (
+            f"{exc.strerror or exc}" + (f": {exc.filename}" if exc.filename else ""))
+        self.status.update(status="failed", failed_stage=stage,
+                           error=f"{type(exc).__name__}: {text}" if text else type(exc).__name__,
+                           finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+        with contextlib.suppress(OSError):  # a full disk must not hide the original error
+            self._write()
+        return stage
+
+    def complete(self) -> None:
+        """Mark the run complete."""
+        self.status.update(status="complete", stage=None,
+                           finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+        self._write()
+
+    def _read(self) -> dict:
+        try:
+            data = json.loads(self.status_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def _write(self) -> None:
+        if self._since_ns:
+            self.status["files"] = self._written()
+        write_text_atomic(self.status_path, json.dumps(self.status, indent=2) + "\n", fsync=False)
+
+    def _written(self) -> list[str]:
+        """Files of the folder written since the run started (not the build, marker, status)."""
+        files = []
+        for root, dirs, names in os.walk(self.out):
+            rel_root = Path(root).relative_to(self.out)
+            if rel_root == Path("."):
+                dirs[:] = [d for d in dirs if d != "build"]
+            for name in names:
+                if name in (MARKER, RUN_STATUS) and rel_root == Path(".") or is_temp_name(name):
+                    continue
+                try:
+                    if os.lstat(os.path.join(root, name)).st_mtime_ns >= self._since_ns:
+                        files.append((rel_root / name).as_posix())
+                except OSError:
+                    continue
+        return sorted(files)
+
+    def _remove(self, rel: str) -> None:
+        """Remove a file of the earlier run (relative path inside the folder, not the build)."""
+        parts = Path(rel).parts
+        if (not parts or Path(rel).is_absolute() or ".." in parts or parts[0] == "build"
+                or rel in (MARKER, RUN_STATUS)):
+            return
+        path = self.out.joinpath(*parts)
+        with contextlib.suppress(OSError):
+            if path.is_symlink() or path.is_file():
+                path.unlink()
+
+
 def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
                  settings: RunSettings, progress: Progress | None = None) -> RunResult:
     """Run every stage and write the run folder (see the module notes).
+
+    The folder's ``run-status.json`` says ``running`` until the report and
+    ``summary.json`` are written, then ``complete``; on any failure ``failed`` with the
+    stage (also set as the attribute ``run_stage`` of the exception re-raised).
+
+    Raises
+    ------
+    OutputFolderError
+        ``out_dir`` is a non-empty folder frictionlab did not create.
+    UserInputError
+        Bad settings (unknown scenario, method, config name).
+    FrictionlabFailure
+        A stage failed (integrator, IPOPT, compiler).
+    """
+    folder = RunFolder(Path(out_dir))
+    folder.start()
+    report = progress or (lambda stage, msg, sec: None)
+
+    def tracked(stage: str, message: str, seconds: float) -> None:
+        folder.finished(stage)
+        report(stage, message, seconds)
+
+    tracked.started = folder.begin  # type: ignore[attr-defined]
+
+    try:
+        result = _run_stages(base, sim, folder.out, settings, tracked)
+    except BaseException as exc:
+        stage = folder.failed(exc)
+        with contextlib.suppress(AttributeError, TypeError):
+            exc.run_stage = stage  # type: ignore[attr-defined]
+        raise
+    folder.complete()
+    return result
+
+
+def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
+                settings: RunSettings, progress: Progress) -> RunResult:
+    """The stages of :func:`run_pipeline` (the folder is claimed by the caller).
 
     Raises
     ------
@@ -185,7 +357,8 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     with _stage(timings, report, "codegen") as st:
         build = ensure_build(BuildInputs(identified, gains, est_settings), out / "build")
         st.message = (f"{'reused' if build.reused else 'built'} {build.library.name} "
-                      f"(RK4 sub-steps {build.manifest['substeps']['n_sub']})")
+                      f"(RK4 sub-steps {build.manifest['substeps']['n_sub']})"
+                      + (f"; notice: {build.notice}" if build.notice else ""))
 
     # 5. evaluation maneuvers on the truth
     with _stage(timings, report, "simulate-eval") as st:

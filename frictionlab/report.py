@@ -11,12 +11,12 @@ import base64
 import html
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from frictionlab import __version__
+from frictionlab.output_files import write_text_atomic
 from frictionlab.plots import save_figure
 from frictionlab.runtime.modes import MODES
 
@@ -268,19 +268,6 @@ def _html(blocks) -> str:
                          f"{html.escape(blk[2])}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)
-
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
 
 
 def write_report(result, eval_logs, truths, estimates, settings, idres_plots) -> list[Path]:

@@ -11,13 +11,13 @@ from frictionlab.models.parameters import quantity as _num
 class TruthPerturbation:
     """The "true" vehicle of a run: the base vehicle with these factors applied."""
 
-    cp: float = _num("-", "factor on tire.cp", gt=0.0)
-    l: float = _num("-", "factor on tire.l", gt=0.0)  # noqa: E741
-    J_eff: float = _num("-", "factor on steering.J_eff", gt=0.0)
-    b_eff: float = _num("-", "factor on steering.b_eff", gt=0.0)
-    k: float = _num("-", "factor on steering.k", gt=0.0)
-    coulomb_friction: float = _num("-", "factor on steering.coulomb_friction", gt=0.0)
-    stiffness: float = _num("-", "factor on every K of the stiffness map", gt=0.0)
+    cp: float = _num("-", "factor on tire.cp", ge=0.01, le=100.0)
+    l: float = _num("-", "factor on tire.l", ge=0.01, le=100.0)  # noqa: E741
+    J_eff: float = _num("-", "factor on steering.J_eff", ge=0.01, le=100.0)
+    b_eff: float = _num("-", "factor on steering.b_eff", ge=0.01, le=100.0)
+    k: float = _num("-", "factor on steering.k", ge=0.01, le=100.0)
+    coulomb_friction: float = _num("-", "factor on steering.coulomb_friction", ge=0.01, le=100.0)
+    stiffness: float = _num("-", "factor on every K of the stiffness map", ge=0.01, le=100.0)
 
 
 @dataclass(frozen=True)
@@ -33,4 +33,4 @@ class RunSettings:
     design_config: str = field(metadata={"doc": "design settings (path or packaged name)"})
     identification_config: str = field(metadata={"doc": "identification settings"})
     estimator_config: str = field(metadata={"doc": "estimator settings"})
-    seed: int = field(metadata={"doc": "sensor-noise seed of the simulated logs"})
+    seed: int = field(metadata={"doc": "sensor-noise seed of the simulated logs", "ge": 0})

@@ -29,7 +29,7 @@ from frictionlab.identification.steering import (
 )
 from frictionlab.identification.tire import fit_tire, tire_data
 from frictionlab.identification.validation import validate_vehicle
-from frictionlab.logs import Log
+from frictionlab.logs import Log, check_time_base
 from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
 
 log = logging.getLogger(__name__)
@@ -96,6 +96,9 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
     UserInputError
         No usable segment for the requested parameters (the message names the missing
         excitation), or a log lacks a channel a fit needs.
+    LogError
+        A log's nominal rate is implausible (:func:`frictionlab.logs.check_time_base`:
+        ``t`` not in seconds).
     FrictionlabFailure
         IPOPT did not converge (status and hint); nothing is returned.
     """
@@ -107,6 +110,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
     groups = (only,) if only else GROUPS
     reps = []
     for i, lg in enumerate(logs):
+        check_time_base(lg.t, lg.source)  # t in ms or h: a LogError naming the unit
         rep = detect_segments(lg, base, settings, i)
         reps.append(rep)
         counts = {k: len(rep.of(k)) for k in ("steady_state", "transient", "small_slip",

@@ -1,6 +1,7 @@
 """Outputs of an identification run: vehicle YAML, JSON report, Markdown and PNG plots.
 
-All files are written atomically (temporary file + ``os.replace``).
+All files are written atomically (temporary file + ``os.replace``,
+:mod:`frictionlab.output_files`).
 """
 
 from __future__ import annotations
@@ -8,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import uuid
 from pathlib import Path
 from typing import Any
 
@@ -16,20 +16,23 @@ import numpy as np
 
 from frictionlab.config import save_yaml
 from frictionlab.identification.api import IdentificationResult
+from frictionlab.output_files import (
+    refuse_foreign_file,
+    sign_json,
+    signed_json,
+    signed_text,
+    write_signed_text,
+    write_text_atomic,
+)
+
+VEHICLE_KIND = "vehicle"
+"""Signature kind of the identified vehicle YAML (:func:`write_outputs`)."""
+REPORT_KIND = "identification-report"
+"""Signature kind of ``IDENTIFIED.report.json``."""
 
 
 def _atomic_text(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return write_text_atomic(path, text)
 
 
 def _clean(v: Any) -> Any:
@@ -61,6 +64,15 @@ def report_data(res: IdentificationResult, out_yaml: str | None = None) -> dict[
     })
 
 
+def refuse_foreign_outputs(out_yaml: str | os.PathLike[str], overwrite: bool = False) -> None:
+    """Refuse (exit code 2) an existing ``IDENTIFIED.yaml`` or ``IDENTIFIED.report.json``
+    that is not an unchanged output of :func:`write_outputs`, unless ``overwrite``."""
+    out = Path(out_yaml)
+    refuse_foreign_file(out, signed_text(VEHICLE_KIND), overwrite=overwrite)
+    refuse_foreign_file(out.with_name(out.stem + ".report.json"), signed_json(REPORT_KIND),
+                        overwrite=overwrite)
+
+
 def write_outputs(res: IdentificationResult, out_yaml: str | os.PathLike[str],
                   report_dir: str | os.PathLike[str] | None = None) -> list[Path]:
     """Write ``IDENTIFIED.yaml``, ``IDENTIFIED.report.json`` and optionally the report dir."""
@@ -73,8 +85,10 @@ def write_outputs(res: IdentificationResult, out_yaml: str | os.PathLike[str],
     if any(p.name == "tire.l" and not p.identifiable for p in res.parameters):
         header += ("\ntire.l is NOT identified (no aligning moment in the logs): it is the "
                    "base value,\nand tire.cp = identified cp*l^2 / l^2.")
-    written.append(save_yaml(res.vehicle, out, header=header))
-    written.append(_atomic_text(json_path, json.dumps(data, indent=2) + "\n"))
+    written.append(write_signed_text(out, VEHICLE_KIND,
+                                     lambda tmp: save_yaml(res.vehicle, tmp, header=header)))
+    written.append(_atomic_text(json_path,
+                                json.dumps(sign_json(data, REPORT_KIND), indent=2) + "\n"))
     if report_dir is not None:
         rd = Path(report_dir)
         rd.mkdir(parents=True, exist_ok=True)

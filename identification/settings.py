@@ -18,10 +18,10 @@ class FilterSettings:
     """Zero-phase pre-processing (scipy.signal ``filtfilt`` / ``savgol_filter``)."""
 
     lowpass_hz: float = _num("Hz", "Butterworth low-pass (filtfilt) of the steady-state, "
-                                    "tire and longitudinal signals", gt=0.0)
+                                    "tire and longitudinal signals", gt=0.0, le=1000.0)
     lowpass_order: int = _num("-", "order of that Butterworth filter", ge=1, le=8)
     savgol_window: float = _num("s", "Savitzky-Golay window of the steering derivatives "
-                                     "(delta_dot, delta_ddot) and of r_dot", gt=0.0)
+                                     "(delta_dot, delta_ddot) and of r_dot", gt=0.0, le=60.0)
     savgol_order: int = _num("-", "polynomial order of the Savitzky-Golay filter", ge=2, le=6)
 
 
@@ -29,40 +29,44 @@ class FilterSettings:
 class SegmentSettings:
     """Thresholds of the segment detection (Sec. 5.2: steady-state, transient, ...)."""
 
-    min_speed: float = _num("m/s", "smallest speed of any usable sample", gt=0.0)
-    window: float = _num("s", "sliding window of the quasi-constant / richness tests", gt=0.0)
-    steady_min_ay: float = _num("m/s^2", "steady-state cornering: smallest |ay|", ge=0.0)
+    min_speed: float = _num("m/s", "smallest speed of any usable sample", gt=0.0, le=100.0)
+    window: float = _num("s", "sliding window of the quasi-constant / richness tests", gt=0.0,
+                         le=3600.0)
+    steady_min_ay: float = _num("m/s^2", "steady-state cornering: smallest |ay|", ge=0.0, le=40.0)
     steady_max_r_std: float = _num("rad/s", "steady-state: largest std of r in the window",
-                                   gt=0.0)
+                                   gt=0.0, le=10.0)
     steady_max_delta_std: float = _num("rad", "steady-state: largest std of delta in the window",
-                                       gt=0.0)
+                                       gt=0.0, le=1.0)
     steady_max_vx_std: float = _num("m/s", "steady-state: largest std of vx in the window",
-                                    gt=0.0)
-    steady_min_duration: float = _num("s", "steady-state: shortest segment", gt=0.0)
+                                    gt=0.0, le=100.0)
+    steady_min_duration: float = _num("s", "steady-state: shortest segment", gt=0.0, le=3600.0)
     transient_min_delta_dot_rms: float = _num("rad/s", "transient: smallest RMS of delta_dot "
-                                                       "in the window", gt=0.0)
+                                                       "in the window", gt=0.0, le=10.0)
     transient_min_delta_ddot_rms: float = _num("rad/s^2", "transient: smallest RMS of "
-                                                          "delta_ddot in the window", gt=0.0)
-    transient_min_duration: float = _num("s", "transient: shortest segment", gt=0.0)
-    straight_max_ay: float = _num("m/s^2", "straight driving: largest |ay|", gt=0.0)
-    straight_max_delta: float = _num("rad", "straight driving: largest |delta|", gt=0.0)
+                                                          "delta_ddot in the window", gt=0.0,
+                                                 le=1000.0)
+    transient_min_duration: float = _num("s", "transient: shortest segment", gt=0.0, le=3600.0)
+    straight_max_ay: float = _num("m/s^2", "straight driving: largest |ay|", gt=0.0, le=40.0)
+    straight_max_delta: float = _num("rad", "straight driving: largest |delta|", gt=0.0, le=1.0)
     small_slip_max: float = _num("-", "small-slip acceleration: largest driven slip (Eq. 29)",
                                  gt=0.0, lt=0.3)
-    small_slip_min_ax: float = _num("m/s^2", "small-slip acceleration: smallest ax", ge=0.0)
+    small_slip_min_ax: float = _num("m/s^2", "small-slip acceleration: smallest ax", ge=0.0,
+                                    le=40.0)
     small_slip_min_slip: float = _num("-", "small-slip segments: smallest driven slip (cruising "
                                       "on ice carries ~1 % slip from the resistances alone)",
-                                      ge=0.0)
+                                      ge=0.0, le=1.0)
     small_slip_min_duration: float = _num("s", "small-slip acceleration: shortest segment",
-                                          gt=0.0)
-    spin_min_slip: float = _num("-", "wheel spin: smallest driven slip (Eq. 31)", gt=0.0)
-    spin_min_duration: float = _num("s", "wheel spin: shortest segment", gt=0.0)
-    coast_max_slip: float = _num("-", "coast-down: largest |driven slip|", gt=0.0)
+                                          gt=0.0, le=3600.0)
+    spin_min_slip: float = _num("-", "wheel spin: smallest driven slip (Eq. 31)", gt=0.0,
+                                le=10.0)
+    spin_min_duration: float = _num("s", "wheel spin: shortest segment", gt=0.0, le=3600.0)
+    coast_max_slip: float = _num("-", "coast-down: largest |driven slip|", gt=0.0, le=10.0)
     coast_max_ax: float = _num("m/s^2", "coast-down: ax must stay below this (decelerating)",
                                le=0.0)
-    coast_min_duration: float = _num("s", "coast-down: shortest segment", gt=0.0)
+    coast_min_duration: float = _num("s", "coast-down: shortest segment", gt=0.0, le=3600.0)
     coast_min_speed_span: float = _num("m/s", "coast-down: smallest speed drop in a segment",
-                                       gt=0.0)
-    edge_trim: float = _num("s", "time cut from both ends of every segment", ge=0.0)
+                                       gt=0.0, le=100.0)
+    edge_trim: float = _num("s", "time cut from both ends of every segment", ge=0.0, le=3600.0)
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,7 @@ class TireFitSettings:
                                                  "cg_height and track (lateral transfer split "
                                                  "by static axle load)"})
     load_lag: float = _num("s", "first-order lag of the accelerations driving load transfer "
-                                "(0: none)", ge=0.0)
+                                "(0: none)", ge=0.0, le=3600.0)
     combined_slip: bool = field(metadata={"doc": "use the combined-slip Brush (Eq. 34) with "
                                                  "slip ratios from wheel speeds when the log "
                                                  "has them"})
@@ -85,8 +89,8 @@ class TireFitSettings:
                              le=2.0)
     mu_identifiable_rel_std: float = _num("-", "mu is reported as identified only if its "
                                                "relative standard error is below this",
-                                          gt=0.0)
-    max_iter: int = _num("-", "IPOPT iteration limit", ge=1)
+                                          gt=0.0, le=1000.0)
+    max_iter: int = _num("-", "IPOPT iteration limit", ge=1, le=100000)
 
 
 @dataclass(frozen=True)
@@ -94,15 +98,16 @@ class SteeringFitSettings:
     """Equation-error and output-error fits of Eq. 5."""
 
     coulomb: bool = field(metadata={"doc": "identify the Coulomb friction torque tau_f too"})
-    coulomb_width: float = _num("rad/s", "tanh width replacing sgn(delta_dot) (Eq. 5)", gt=0.0)
+    coulomb_width: float = _num("rad/s", "tanh width replacing sgn(delta_dot) (Eq. 5)",
+                                ge=1e-4, le=10.0)
     shooting_interval: float = _num("s", "multiple-shooting interval of the output-error fit",
-                                    gt=0.0)
+                                    ge=0.01, le=3600.0)
     simex_replicates: int = _num("-", "refits of the output-error fit with extra input noise "
                                       "for the SIMEX correction of the input-noise bias (0: "
                                       "off)", ge=0, le=100)
     validation_fraction: float = _num("-", "share of a single transient segment held back for "
                                            "validation when there is only one", ge=0.0, lt=0.9)
-    max_iter: int = _num("-", "IPOPT iteration limit", ge=1)
+    max_iter: int = _num("-", "IPOPT iteration limit", ge=1, le=100000)
 
 
 @dataclass(frozen=True)
@@ -113,11 +118,12 @@ class LongitudinalFitSettings:
                                            "base map; 'per_log': map made only of the "
                                            "identified points", "choices": ("merge", "per_log")})
     mu_match_tol: float = _num("-", "an identified point replaces a base-map point whose mu "
-                                    "is this close", ge=0.0)
+                                    "is this close", ge=0.0, le=2.0)
     wheel_inertia: float = _num("kg m^2", "spin inertia of one wheel (not in the vehicle "
                                           "file; 0 ignores the rotating masses, which biases "
-                                          "coast-down resistances low by 4 J/(m R^2))", ge=0.0)
-    max_iter: int = _num("-", "IPOPT iteration limit", ge=1)
+                                          "coast-down resistances low by 4 J/(m R^2))", ge=0.0,
+                           le=100.0)
+    max_iter: int = _num("-", "IPOPT iteration limit", ge=1, le=100000)
 
 
 @dataclass(frozen=True)
@@ -125,9 +131,9 @@ class UncertaintySettings:
     """Standard errors: Gauss-Newton covariance with a correlation correction."""
 
     max_lag: float = _num("s", "largest lag of the Newey-West (Bartlett) correction for "
-                               "correlated residuals", ge=0.0)
+                               "correlated residuals", ge=0.0, le=60.0)
     confidence_z: float = _num("-", "normal quantile of the reported interval (1.96: 95 %)",
-                               gt=0.0)
+                               gt=0.0, le=10.0)
 
 
 @dataclass(frozen=True)

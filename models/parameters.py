@@ -40,8 +40,8 @@ _num = quantity
 class TireParameters:
     """Brush tire parameters (Eq. 4, Table 1)."""
 
-    cp: float = _num("N/m^2", "tread stiffness per unit length (Eq. 4)", gt=0.0)
-    l: float = _num("m", "half contact-patch length (Eq. 4)", gt=0.0, lt=1.0)  # noqa: E741
+    cp: float = _num("N/m^2", "tread stiffness per unit length (Eq. 4)", ge=1e3, le=1e9)
+    l: float = _num("m", "half contact-patch length (Eq. 4)", ge=1e-3, lt=1.0)  # noqa: E741
 
     @property
     def cornering_stiffness(self) -> float:
@@ -53,18 +53,19 @@ class TireParameters:
 class SteeringParameters:
     """Steering system referred to the kingpin axis (Eq. 5, Table 1)."""
 
-    J_eff: float = _num("kg m^2", "effective rotational inertia (Eq. 5)", gt=0.0)
-    b_eff: float = _num("N m s/rad", "effective viscous damping (Eq. 5)", ge=0.0)
-    k: float = _num("N m/rad", "jack-up moment coefficient (Eq. 5)", ge=0.0)
-    coulomb_friction: float = _num("N m", "Coulomb friction torque tau_f (Eq. 5)", ge=0.0)
+    J_eff: float = _num("kg m^2", "effective rotational inertia (Eq. 5)", ge=1e-3, le=1e3)
+    b_eff: float = _num("N m s/rad", "effective viscous damping (Eq. 5)", ge=0.0, le=1e5)
+    k: float = _num("N m/rad", "jack-up moment coefficient (Eq. 5)", ge=0.0, le=1e6)
+    coulomb_friction: float = _num("N m", "Coulomb friction torque tau_f (Eq. 5)", ge=0.0,
+                                   le=1e4)
 
 
 @dataclass(frozen=True)
 class StiffnessPoint:
     """One entry of the longitudinal stiffness-friction map (Table 2)."""
 
-    mu: float = _num("-", "road friction coefficient of the surface", gt=0.0, le=2.0)
-    K: float = _num("N", "longitudinal slip stiffness of one tire (Eq. 29)", gt=0.0)
+    mu: float = _num("-", "road friction coefficient of the surface", ge=0.01, le=2.0)
+    K: float = _num("N", "longitudinal slip stiffness of one tire (Eq. 29)", ge=1e2, le=1e8)
 
 
 @dataclass(frozen=True)
@@ -88,12 +89,12 @@ class VehicleParameters:
     """A whole vehicle file (pinned keys of ``configs/vehicles/*.yaml``)."""
 
     name: str = field(metadata={"doc": "vehicle name"})
-    mass: float = _num("kg", "vehicle mass m", gt=0.0)
-    yaw_inertia: float = _num("kg m^2", "yaw moment of inertia Iz", gt=0.0)
-    a: float = _num("m", "CG to front axle distance", gt=0.0)
-    b: float = _num("m", "CG to rear axle distance", gt=0.0)
-    track: float = _num("m", "track width w (Eq. 35)", gt=0.0)
-    wheel_radius: float = _num("m", "effective rolling radius R", gt=0.0, lt=2.0)
+    mass: float = _num("kg", "vehicle mass m", ge=50.0, le=1e5)
+    yaw_inertia: float = _num("kg m^2", "yaw moment of inertia Iz", ge=10.0, le=1e7)
+    a: float = _num("m", "CG to front axle distance", ge=0.05, le=10.0)
+    b: float = _num("m", "CG to rear axle distance", ge=0.05, le=10.0)
+    track: float = _num("m", "track width w (Eq. 35)", ge=0.2, le=5.0)
+    wheel_radius: float = _num("m", "effective rolling radius R", ge=0.05, lt=2.0)
     drive: str = field(metadata={"doc": "driven axle", "choices": ("rear", "front", "all")})
     cg_height: float = _num("m", "CG height above ground", ge=0.0, lt=5.0)
     tire: TireParameters = field(metadata={"doc": "Brush tire (Eq. 4)"})
@@ -132,6 +133,11 @@ class VehicleParameters:
         return math.atan(3.0 * mu * Fz / self.tire.cornering_stiffness)
 
 
+GAIN_MIN, GAIN_MAX = 1e-15, 1e6
+"""Range of p1 and k1..k4 (the design searches 10^-15..10^6 at most, Eq. 22 spans
+10^-9..10^2); ``frictionlab codegen`` also refuses gains that need more than
+``frictionlab.runtime.stability.MAX_SUBSTEPS`` RK4 sub-steps."""
+
 L1_FORMS = ("plain", "ratio", "split", "product")
 """Readings of the l1 gain of Eq. 16 (see EQUATIONS.md section 4)."""
 
@@ -140,11 +146,11 @@ L1_FORMS = ("plain", "ratio", "split", "product")
 class ObserverGains:
     """Gain family of Eq. 16 (pinned keys of ``configs/gains/*.yaml``)."""
 
-    p1: float = _num("-", "Lyapunov weight P = diag(p1, 1) (Eq. 16)", gt=0.0)
-    k1: float = _num("-", "gain factor of l1 (Eq. 16)", gt=0.0)
-    k2: float = _num("-", "gain factor of l2 (Eq. 16)", gt=0.0)
-    k3: float = _num("-", "gain factor of l3 (Eq. 16)", gt=0.0)
-    k4: float = _num("-", "gain factor of l4 (Eq. 16)", gt=0.0)
+    p1: float = _num("-", "Lyapunov weight P = diag(p1, 1) (Eq. 16)", ge=GAIN_MIN, le=GAIN_MAX)
+    k1: float = _num("-", "gain factor of l1 (Eq. 16)", ge=GAIN_MIN, le=GAIN_MAX)
+    k2: float = _num("-", "gain factor of l2 (Eq. 16)", ge=GAIN_MIN, le=GAIN_MAX)
+    k3: float = _num("-", "gain factor of l3 (Eq. 16)", ge=GAIN_MIN, le=GAIN_MAX)
+    k4: float = _num("-", "gain factor of l4 (Eq. 16)", ge=GAIN_MIN, le=GAIN_MAX)
     l1_form: str = field(metadata={"doc": "reading of l1 in Eq. 16", "choices": L1_FORMS})
     metrics: Any = field(default=None, metadata={
         "doc": "optional: RS fractions written by `frictionlab design` (mapping str -> float)",

@@ -18,8 +18,8 @@ import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
-from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build, find_compiler
-from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, build_step
+from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build
+from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES, build_step
 from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.native import NativeEstimator
 from frictionlab.runtime.settings import EstimatorSettings
@@ -53,6 +53,17 @@ class EstimateResult:
     alpha_f_hat: np.ndarray
     mode: np.ndarray
     mu_lower: np.ndarray
+    rejected: np.ndarray | None = None
+    """Bit mask per sample of the measurements the glitch gate replaced
+    (:func:`frictionlab.runtime.gate.rejected_channels`); None for files without it."""
+
+    def rejection_counts(self) -> dict[str, int]:
+        """Samples replaced by the glitch gate, per channel (only channels with any)."""
+        if self.rejected is None:
+            return {}
+        bits = np.asarray(np.round(self.rejected), dtype=np.int64)
+        counts = {n: int(np.count_nonzero(bits >> i & 1)) for i, n in enumerate(MEAS_NAMES)}
+        return {n: c for n, c in counts.items() if c}
 
     @property
     def mode_names(self) -> list[str]:
@@ -141,9 +152,10 @@ def run_inputs(log: Mapping[str, np.ndarray], quality, method: str, rate: float)
 
 
 def estimate_result(t: np.ndarray, out: np.ndarray) -> EstimateResult:
-    """An :class:`EstimateResult` from the ``(n, 4)`` output rows of a step Function."""
+    """An :class:`EstimateResult` from the ``(n, n_out)`` output rows of a step Function
+    (:data:`~frictionlab.runtime.layout.OUT_NAMES`)."""
     return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
-                          out[:, 3].copy())
+                          out[:, 3].copy(), out[:, 4].copy())
 
 
 def sample_intervals(t: np.ndarray, nominal: float) -> np.ndarray:
@@ -179,7 +191,8 @@ class Estimator:
         self._native: NativeEstimator | None = None
         if backend == "c":
             self.build = ensure_build(self._inputs, Path(build_dir) if build_dir else None)
-            self._native = NativeEstimator(self.build.folder, self._inputs.key(find_compiler()))
+            # the key does not depend on the compiler: a prebuilt library loads without one
+            self._native = NativeEstimator(self.build.folder, self._inputs.key())
             self.memory_names = tuple(self.build.manifest["layout"]["memory"])
             self._mem = self._native.initial_memory()
         else:
@@ -203,7 +216,7 @@ class Estimator:
     # -- evaluation ----------------------------------------------------------------
     def step(self, meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
         """One sample: ``meas`` in the order of :data:`MEAS_NAMES`; returns
-        ``(mu_hat, alpha_f_hat, mode, mu_lower)``."""
+        ``(mu_hat, alpha_f_hat, mode, mu_lower, rejected)``."""
         if flags is None:
             flags = method_flags(self.method, True, False)
         if self._native is not None:
@@ -213,7 +226,7 @@ class Estimator:
         return np.asarray(out).ravel()
 
     def run_arrays(self, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray) -> np.ndarray:
-        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) -> (n, 4)."""
+        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) -> (n, n_out)."""
         if self._native is not None:
             return self._native.run(self._mem, meas, flags, dt)
         n = len(dt)
@@ -226,7 +239,7 @@ class Estimator:
             mem, out = self._batch[m](self._mem, meas[i0:i1].T, flags[i0:i1].T, dt[i0:i1])
             self._mem = np.asarray(mem)[:, -1].ravel()
             outs.append(np.asarray(out).T)
-        return np.vstack(outs) if outs else np.zeros((0, 4))
+        return np.vstack(outs) if outs else np.zeros((0, len(OUT_NAMES)))
 
     def run(self, log: Mapping[str, np.ndarray], quality=None) -> EstimateResult:
         """Estimate over a whole log (canonical columns) from the current memory.

@@ -7,13 +7,26 @@ Three separate steps, each callable on its own:
   one-sample wrapper and the memory initialiser) into a folder;
 * :func:`build` compiles them into a shared library with the system C compiler;
 * :func:`ensure_build` reuses a published build whose manifest matches the inputs
-  (content hash of vehicle, gains, estimator settings, versions, compiler flags)
-  and otherwise generates and builds into a temporary folder that is renamed into
-  place (atomic publication).
+  (content hash of vehicle, gains, estimator settings, versions, compiler flags,
+  platform -- not the compiler, so reuse needs none) and otherwise generates and
+  builds into a temporary folder, published once complete: renamed into place if the
+  folder is missing, else its files moved into the existing folder, manifest last.
+
+Folder policy (docs/deploy.md): a build folder carries the marker
+:data:`frictionlab.output_files.MARKER`.  A missing or empty folder is built; a folder
+with a matching manifest and intact library is reused; a library whose sha256 differs
+from its manifest is refused (:class:`~frictionlab.runtime.native.LibraryModifiedError`,
+a :class:`FrictionlabFailure`: exit code 1, as when loading it), a malformed manifest
+too (:class:`~frictionlab.runtime.native.LibraryMismatchError`, exit code 2); the
+tool's own build for other inputs (or without manifest) is rebuilt with a notice
+(:attr:`BuildInfo.notice`), keeping any file the tool did not write; any other
+non-empty folder is refused (:class:`~frictionlab.output_files.OutputFolderError`)
+and left untouched.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -21,7 +34,6 @@ import os
 import platform
 import shutil
 import subprocess
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -32,8 +44,18 @@ import numpy as np
 
 from frictionlab.errors import FrictionlabFailure
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
+from frictionlab.output_files import (
+    MARKER,
+    OutputFolderError,
+    clean_stale_temps,
+    make_temp_dir,
+    owner_kind,
+    write_marker,
+    write_text_atomic,
+)
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES, build_step
 from frictionlab.runtime.modes import MODES
+from frictionlab.runtime.native import LibraryMismatchError, check_manifest, library_modified
 from frictionlab.runtime.settings import EstimatorSettings
 from frictionlab.runtime.stability import choose_substeps
 
@@ -107,6 +129,10 @@ def find_compiler() -> str:
                              "is compiled to a shared library")
 
 
+def _platform() -> str:
+    return f"{platform.system()}-{platform.machine()}"
+
+
 def _compiler_version(cc: str) -> str:
     out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=False)
     return (out.stdout or out.stderr).splitlines()[0] if (out.stdout or out.stderr) else "?"
@@ -125,12 +151,18 @@ class BuildInputs:
         return {"vehicle": content_hash(self.vehicle), "gains": content_hash(self.gains),
                 "estimator": content_hash(self.settings)}
 
-    def key(self, compiler: str) -> str:
-        """Build key: inputs, versions, compiler and flags."""
+    def key(self, compiler: str | None = None) -> str:
+        """Build key: inputs, versions, model code, flags, types, platform.
+
+        Not the compiler (``compiler`` is accepted and ignored, for old callers): a
+        prebuilt library is reused on a machine without a compiler, and ``CC=gcc``
+        reuses a ``cc`` build. The compiler is recorded in the manifest as information.
+        """
         text = json.dumps({"inputs": self.hashes(), "frictionlab": _version(),
-                           "code": code_fingerprint(),
-                           "casadi": ca.__version__, "compiler": compiler,
-                           "cflags": list(CFLAGS), "format": MANIFEST_FORMAT}, sort_keys=True)
+                           "code": code_fingerprint(), "casadi": ca.__version__,
+                           "cflags": list(CFLAGS), "format": MANIFEST_FORMAT,
+                           "types": [CASADI_INT, CASADI_REAL], "platform": _platform()},
+                          sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -281,14 +313,14 @@ def _manifest(inputs: BuildInputs, src: GeneratedSource, lib: Path, cc: str,
     prefix = src.sources[0].removesuffix("_step.c")
     return {
         "format": MANIFEST_FORMAT,
-        "build_key": inputs.key(cc),
+        "build_key": inputs.key(),
         "inputs_sha256": inputs.hashes(),
         "frictionlab_version": _version(),
         "code_sha256": code_fingerprint(),
         "casadi_version": ca.__version__,
         "compiler": {"path": cc, "version": _compiler_version(cc), "flags": list(CFLAGS)},
         "types": {"casadi_int": CASADI_INT, "casadi_real": CASADI_REAL},
-        "platform": f"{platform.system()}-{platform.machine()}",
+        "platform": _platform(),
         "library": {"file": lib.name, "sha256": _sha256_file(lib)},
         "sources": list(src.sources) + [src.header, f"{prefix}_step.h"],
         "functions": {name: f"{prefix}_{name}" for name in ("step", "step1", "run", "init",
@@ -302,36 +334,285 @@ def _manifest(inputs: BuildInputs, src: GeneratedSource, lib: Path, cc: str,
     }
 
 
+MAX_MANIFEST_BYTES = 16 << 20
+"""Largest manifest read [bytes] (a real one is about 10 KB)."""
+
+
+def _read_manifest_json(path: Path):
+    """The parsed JSON of a manifest file (any JSON value).
+
+    Raises
+    ------
+    LibraryMismatchError
+        If it is not a regular file, too large, unreadable or not JSON.
+    """
+    try:
+        st = path.stat()
+        if not path.is_file():
+            raise LibraryMismatchError(f"{path}: not a regular file; delete the folder or "
+                                       "pass another --lib")
+        if st.st_size > MAX_MANIFEST_BYTES:
+            raise LibraryMismatchError(f"{path}: {st.st_size} bytes, not a frictionlab "
+                                       "manifest; delete the folder or pass another --lib")
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as exc:
+        if isinstance(exc, LibraryMismatchError):
+            raise
+        raise LibraryMismatchError(f"{path}: unreadable manifest ({exc}); delete the folder "
+                                   "or pass another --lib") from None
+
+
 def read_manifest(folder: Path) -> dict | None:
-    """The manifest of a build folder, or None if there is none or it is unreadable."""
+    """The manifest of a build folder, or None if there is none or it is unreadable or
+    malformed (:func:`inspect_build` says which)."""
     path = Path(folder) / MANIFEST
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
+        return check_manifest(_read_manifest_json(path), path, full=False)
+    except LibraryMismatchError:
         return None
 
 
-def manifest_matches(manifest: dict | None, inputs: BuildInputs, cc: str,
-                     folder: Path) -> bool:
-    """True if a manifest describes a build of these inputs whose library is intact."""
-    if not manifest or manifest.get("build_key") != inputs.key(cc):
+def manifest_matches(manifest: dict | None, inputs: BuildInputs, cc: str | None = None,
+                     folder: Path | None = None) -> bool:
+    """True if a manifest describes a build of these inputs whose library is intact
+    (``cc`` is ignored: the build key does not depend on the compiler)."""
+    if not isinstance(manifest, dict) or manifest.get("build_key") != inputs.key():
         return False
-    lib = Path(folder) / manifest.get("library", {}).get("file", "")
-    return lib.is_file() and _sha256_file(lib) == manifest["library"].get("sha256")
+    folder = Path(folder) if folder is not None else Path(".")
+    try:
+        check_manifest(manifest, folder / MANIFEST)
+    except LibraryMismatchError:
+        return False
+    lib = folder / manifest["library"]["file"]
+    return lib.is_file() and _sha256_file(lib) == manifest["library"]["sha256"]
 
 
 @dataclass(frozen=True)
 class BuildInfo:
-    """A published build: its folder, manifest and whether it was reused."""
+    """A published build: its folder, manifest, whether it was reused, and the notice of
+    a rebuild (why the tool's earlier build in the folder was replaced; else empty)."""
 
     folder: Path
     manifest: dict
     reused: bool
+    notice: str = ""
 
     @property
     def library(self) -> Path:
         """Path of the shared library."""
         return self.folder / self.manifest["library"]["file"]
+
+
+@dataclass(frozen=True)
+class BuildState:
+    """What a folder holds for a build (:func:`inspect_build`).
+
+    ``state``: ``absent`` (no folder), ``empty``, ``match`` (reusable as it is) or
+    ``stale`` (the tool's build of other inputs, or without manifest or library: it may
+    be rebuilt; ``reason`` says why).
+    """
+
+    state: str
+    manifest: dict | None = None
+    reason: str = ""
+
+
+def build_file_names(prefix: str = PREFIX) -> frozenset[str]:
+    """Names of the files a build writes into its folder."""
+    return frozenset({MANIFEST, MARKER, library_name(prefix), f"{prefix}_step.c",
+                      f"{prefix}_step.h", f"{prefix}_batch.c", f"{prefix}.h"})
+
+
+def _differences(manifest: dict, inputs: BuildInputs | None) -> str:
+    """What differs between a manifest and the present inputs, in words."""
+    if inputs is None:
+        return "other inputs"
+    diff = []
+    old = manifest.get("inputs_sha256")
+    old = old if isinstance(old, dict) else {}
+    for name, sha in inputs.hashes().items():
+        if old.get(name) != sha:
+            diff.append(f"another {name} config")
+    if manifest.get("code_sha256") != code_fingerprint():
+        diff.append("other model code")
+    for key, now, what in (("frictionlab_version", _version(), "frictionlab"),
+                           ("casadi_version", ca.__version__, "CasADi"),
+                           ("platform", _platform(), "platform")):
+        if manifest.get(key) != now:
+            diff.append(f"{what} {str(manifest.get(key))[:40]}")
+    return ", ".join(diff) or "another build format or compiler flags"
+
+
+def inspect_build(folder: Path, key: str, inputs: BuildInputs | None = None) -> BuildState:
+    """What ``folder`` holds for a build with key ``key``; reads only, needs no compiler.
+
+    ``inputs`` (optional) only make the reason of a ``stale`` state precise.
+
+    Raises
+    ------
+    OutputFolderError
+        ``folder`` is a file, another kind of frictionlab folder (a run folder), or a
+        non-empty folder that is no frictionlab build (no marker and no manifest).
+    LibraryMismatchError
+        The manifest is unreadable or malformed (not a JSON object, ``library`` not an
+        object with ``file`` and ``sha256``, missing keys), or names a library outside
+        the folder.
+    LibraryModifiedError
+        (a :class:`FrictionlabFailure`, exit code 1) The library's sha256 differs from
+        the manifest: it was modified after the build.
+    """
+    folder = Path(folder)
+    if not folder.exists():
+        if folder.is_symlink():
+            raise OutputFolderError(f"{folder}: a broken symbolic link, not a build folder")
+        return BuildState("absent")
+    if not folder.is_dir():
+        raise OutputFolderError(f"{folder}: is a file, not a build folder")
+    kind = owner_kind(folder)
+    if kind not in (None, "build"):
+        raise OutputFolderError(f"{folder}: is a frictionlab {kind} folder, not a build folder; "
+                                "choose another folder")
+    if not [n for n in os.listdir(folder) if n != MARKER]:
+        return BuildState("empty")
+    mpath = folder / MANIFEST
+    if not os.path.lexists(mpath):
+        if kind == "build":
+            return BuildState("stale", None, f"{MANIFEST} is missing")
+        raise OutputFolderError(
+            f"{folder}: the folder is not empty and holds no frictionlab build (no {MANIFEST}, "
+            f"no {MARKER} marker); frictionlab never writes into or deletes from such a "
+            "folder: pass a new or empty folder, or a frictionlab build folder")
+    manifest = check_manifest(_read_manifest_json(mpath), mpath, full=False)
+    lib = folder / manifest["library"]["file"]
+    if os.path.lexists(lib):
+        if not lib.is_file() or lib.resolve().parent != folder.resolve():
+            raise LibraryMismatchError(f"{lib}: the library is not a regular file inside "
+                                       f"{folder}; delete the folder or pass another --lib")
+        if _sha256_file(lib) != manifest["library"]["sha256"]:
+            raise library_modified(lib, mpath)
+    if manifest["build_key"] != key:
+        return BuildState("stale", manifest, f"it was built for {_differences(manifest, inputs)}")
+    if not lib.is_file():
+        return BuildState("stale", manifest, f"the library {lib.name} is missing")
+    check_manifest(manifest, mpath, full=True)
+    return BuildState("match", manifest)
+
+
+def _holds_only(folder: Path, names: frozenset[str]) -> bool:
+    """True if every entry of ``folder`` (and of its sub-folder ``old``) is in ``names``."""
+    try:
+        for entry in os.scandir(folder):
+            if entry.name == "old" and entry.is_dir(follow_symlinks=False):
+                if not _holds_only(Path(entry.path), names):
+                    return False
+            elif entry.name not in names:
+                return False
+    except OSError:
+        return False
+    return True
+
+
+def _lock(folder: Path, exclusive: bool) -> int | None:
+    """Lock ``folder`` itself (``flock`` on the folder, no lock file is added to it).
+
+    Returns the descriptor to close (which unlocks), or None where ``flock`` does not
+    exist (Windows). On a file system without ``flock`` the descriptor is returned
+    unlocked. Raises FileNotFoundError if the folder is gone.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+    except OSError:  # e.g. ENOLCK on some network file systems: go on unlocked
+        log.debug("no lock on %s", folder)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _unlock(fd: int | None) -> None:
+    if fd is not None:
+        os.close(fd)
+
+
+def _inspect_locked(folder: Path, key: str, inputs: BuildInputs | None = None) -> BuildState:
+    """:func:`inspect_build` under a shared lock of the folder (if it is one), so that it
+    never sees a build half moved in by :func:`_fill`."""
+    fd = None
+    if folder.is_dir():
+        with contextlib.suppress(FileNotFoundError):
+            fd = _lock(folder, exclusive=False)
+    try:
+        return inspect_build(folder, key, inputs)
+    finally:
+        _unlock(fd)
+
+
+def _fill(tmp: Path, folder: Path) -> None:
+    """Move the finished build in ``tmp`` into the existing ``folder`` (empty, or the
+    tool's own build), keeping the folder itself (a shell inside it stays valid) and
+    every file in it that the tool did not write. The caller holds the folder's lock.
+
+    Order: the marker first (an interrupted fill leaves the tool's folder, which the next
+    build rebuilds, never a foreign-looking one); the old manifest removed (from then on
+    the folder is no build); each build file renamed in (one atomic rename each); the
+    new manifest last, so a folder is taken as a build only once all of it is there.
+    """
+    if owner_kind(folder) != "build":
+        write_marker(folder, "build")
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(folder / MANIFEST)
+    for name in sorted(os.listdir(tmp)):
+        if name not in (MANIFEST, MARKER):
+            os.replace(tmp / name, folder / name)
+    os.replace(tmp / MANIFEST, folder / MANIFEST)
+
+
+def _publish(tmp: Path, folder: Path, key: str) -> dict | None:
+    """Publish the finished build ``tmp`` as ``folder``.
+
+    A missing ``folder`` is created by renaming ``tmp`` (whole, in one step); an existing
+    one (empty, or the tool's stale build) is kept and filled (:func:`_fill`) under its
+    lock. Returns None once published, or the manifest of an equal build another process
+    published meanwhile (``tmp`` is then left to the caller to discard).
+    """
+    for _ in range(50):
+        if not os.path.lexists(folder):
+            try:
+                os.rename(tmp, folder)
+                return None
+            except OSError:
+                if not os.path.lexists(folder):
+                    raise
+                continue  # another process published meanwhile: look again
+        try:
+            fd = _lock(folder, exclusive=True)
+        except FileNotFoundError:
+            continue
+        try:
+            state = inspect_build(folder, key)
+            if state.state == "match":
+                return state.manifest
+            if state.state == "absent":
+                continue
+            _fill(tmp, folder)
+            return None
+        finally:
+            _unlock(fd)
+    raise FrictionlabFailure(f"{folder}: could not publish the build (the folder keeps "
+                             "changing under concurrent builds)")
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def default_cache_dir() -> Path:
@@ -344,38 +625,50 @@ def ensure_build(inputs: BuildInputs, folder: Path | None = None) -> BuildInfo:
     """Reuse the build in ``folder`` if its manifest matches, else generate and build it.
 
     Without ``folder`` the build goes to :func:`default_cache_dir` under its key.
-    Publication is atomic: everything is built in a temporary sibling folder that
-    replaces ``folder`` by a rename only once the library and manifest exist.
+    Reuse calls no compiler. Everything is built in a temporary sibling folder
+    (``.<name>.frictionlab-tmp-<hex>``, removed on any exit) and published only once
+    the library and manifest exist: a missing ``folder`` by renaming the temporary
+    folder; an existing one (empty, or the tool's earlier build) is kept -- never
+    replaced -- and the build files are renamed into it one by one under a lock of the
+    folder, the manifest last (:func:`_fill`), so a folder is never taken as a build
+    before it is complete, and files the tool did not write stay where they are. See
+    the module notes for which folders are refused (:func:`inspect_build`).
     """
-    cc = find_compiler()
+    key = inputs.key()
     if folder is None:
-        folder = default_cache_dir() / inputs.key(cc)[:16]
+        folder = default_cache_dir() / key[:16]
     folder = Path(folder)
-    manifest = read_manifest(folder)
-    if manifest_matches(manifest, inputs, cc, folder):
+    if folder.is_symlink() and folder.is_dir():  # a rename would replace the link, not its target
+        folder = Path(os.path.realpath(folder))
+    state = _inspect_locked(folder, key, inputs)
+    if state.state == "match":
         log.info("reusing estimator build %s", folder)
-        return BuildInfo(folder, manifest, True)
+        return BuildInfo(folder, state.manifest, True)
+    notice = ""
+    if state.state == "stale":
+        notice = (f"{folder}: rebuilding the estimator ({state.reason}); the earlier build "
+                  "is replaced, other files in the folder are kept")
+        log.info("%s", notice)
+    cc = find_compiler()
+    names = build_file_names()
     folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    tmp.chmod(0o755)  # mkdtemp makes it private; a published build is readable
-    try:
+    clean_stale_temps(folder, keep_dir=lambda d: not _holds_only(d, names))
+    tmp = make_temp_dir(folder)
+    try:  # tmp only ever holds files of this build: removed whole on any exit
         t0 = time.perf_counter()
         src = generate(inputs, tmp)
         t1 = time.perf_counter()
         lib = build(src)
         t2 = time.perf_counter()
+        _fsync(lib)  # the manifest records its sha256: it must reach the disk first
         manifest = _manifest(inputs, src, lib, cc, {"generate": t1 - t0, "compile": t2 - t1})
-        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-        if folder.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{folder.name}.old.", dir=folder.parent))
-            os.replace(folder, trash / "old")
-            os.replace(tmp, folder)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, folder)
+        write_marker(tmp, "build")
+        write_text_atomic(tmp / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+        other = _publish(tmp, folder, key)
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+    if other is not None:  # an equal build published meanwhile by another process
+        return BuildInfo(folder, other, False, notice)
     log.info("built estimator in %s (generate %.2f s, compile %.2f s)", folder,
              manifest["timings_s"]["generate"], manifest["timings_s"]["compile"])
-    return BuildInfo(folder, manifest, False)
+    return BuildInfo(folder, manifest, False, notice)

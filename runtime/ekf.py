@@ -67,6 +67,7 @@ from frictionlab.models.casadi_ops import clip
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.parameters import quantity as _num
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
+from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
 from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
 from frictionlab.runtime.preprocess import (
@@ -77,6 +78,7 @@ from frictionlab.runtime.preprocess import (
     wheel_inputs,
 )
 from frictionlab.runtime.settings import EstimatorSettings
+from frictionlab.runtime.stability import substep_count
 
 RK4_GAP_LIMIT = 2.5
 """``|lambda| dt_sub`` beyond which an interval counts as a gap (restart) instead of being
@@ -97,19 +99,20 @@ class EKFSettings:
     """
 
     q_alpha: float = _num("rad^2/s", "process-noise density of alpha_f (model error of "
-                          "Eq. 36)", gt=0.0)
-    q_mu: float = _num("1/s", "process-noise density of the mu random walk", gt=0.0)
+                          "Eq. 36)", ge=1e-15, le=1.0)
+    q_mu: float = _num("1/s", "process-noise density of the mu random walk", ge=1e-15, le=100.0)
     r_lateral_force: float = _num("N", "1-sigma error of m ay vs Fyf + Fyr (sensor + model)",
-                                  gt=0.0)
+                                  ge=1e-3, le=1e6)
     r_aligning_moment: float = _num("N m", "1-sigma error of the Eq. 5 aligning-moment sensor "
-                                    "vs 2 tau_a (sensor + model)", gt=0.0)
+                                    "vs 2 tau_a (sensor + model)", ge=1e-3, le=1e5)
     excitation_ay: float = _num("m/s^2", "R_22 inflation (1 + (excitation_ay/|ay|)^2) at low "
-                                "lateral acceleration; 0 disables", ge=0.0)
-    p0_alpha: float = _num("rad^2", "initial variance of alpha_f", gt=0.0)
-    p0_mu: float = _num("-", "initial variance of mu", gt=0.0)
-    p_min: float = _num("-", "floor of both diagonal entries of P (in their units)", gt=0.0)
-    p_alpha_max: float = _num("rad^2", "cap of the alpha_f variance", gt=0.0)
-    p_mu_max: float = _num("-", "cap of the mu variance", gt=0.0)
+                                "lateral acceleration; 0 disables", ge=0.0, le=40.0)
+    p0_alpha: float = _num("rad^2", "initial variance of alpha_f", ge=1e-15, le=1.0)
+    p0_mu: float = _num("-", "initial variance of mu", ge=1e-15, le=10.0)
+    p_min: float = _num("-", "floor of both diagonal entries of P (in their units)", ge=1e-20,
+                        le=1e-2)
+    p_alpha_max: float = _num("rad^2", "cap of the alpha_f variance", ge=1e-12, le=1.0)
+    p_mu_max: float = _num("-", "cap of the mu variance", ge=1e-12, le=10.0)
 
 
 def load_ekf_settings(path: str | None = None) -> EKFSettings:
@@ -162,7 +165,9 @@ def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
     Returns
     -------
     n_sub : int
-        ``max(1, ceil(lambda_max dt / rk4_margin))`` at the nominal rate.
+        ``max(1, ceil(lambda_max dt / rk4_margin))`` at the nominal rate, at most
+        :data:`~frictionlab.runtime.stability.MAX_SUBSTEPS` (else a ``UserInputError``
+        naming the setting that gives the fastest pole).
     lambda_max : float
         Largest pole magnitude [1/s].
     dt_max : float
@@ -183,9 +188,17 @@ def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
     P = np.asarray(pts).T  # noqa: N806
     lam_model = float(np.max(np.abs(np.asarray(fn.map(P.shape[1])(*[P[i:i + 1]
                                                                      for i in range(4)])))))
-    lam = max(lam_model, 2.0 * math.pi * settings.filter_bandwidth)
-    dt = 1.0 / settings.rate
-    n_sub = max(1, math.ceil(lam * dt / settings.rk4_margin))
+    wn = 2.0 * math.pi * settings.filter_bandwidth
+    lam = max(lam_model, wn)
+    if wn >= lam_model:
+        source = f"filter_bandwidth = {settings.filter_bandwidth:g} Hz"
+        remedy = "lower filter_bandwidth"
+    else:
+        source = ("the EKF model's df/dalpha_f (Eq. 36: tire.cp, tire.l, mass and "
+                  f"min_speed = {settings.min_speed:g} m/s)")
+        remedy = "raise min_speed"
+    n_sub = substep_count(lam_model if not math.isfinite(lam_model) else lam, source, remedy,
+                          settings)
     return n_sub, lam, n_sub * settings.rk4_margin / lam
 
 
@@ -312,14 +325,15 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     new.update(dict(zip(FILTER_NAMES, ca.vertsplit(xf1), strict=True)))
     mem_next = ca.vertcat(*[new[n] for n in names])
     out = ca.vertcat(mu_hat, alpha_out, mode, 0.0)
-    fn = ca.Function("ekf_step", [mem, meas, flags, dt], [mem_next, out],
-                     ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
-    init = np.zeros(len(names))
+    core = ca.Function("ekf_step", [mem, meas, flags, dt], [mem_next, out],
+                       ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
+    fn = with_glitch_gate(core, idx["initialized"], cfg)
+    init = np.zeros(len(names) + len(gate_memory_names()))
     init[idx["mu"]] = cfg.mu_init
     init[idx["P_aa"]] = ekf.p0_alpha
     init[idx["P_mm"]] = ekf.p0_mu
     init[idx["mode"]] = OPEN_LOOP
-    return EKFStep(fn, names, init, n_sub, dt_max, model)
+    return EKFStep(fn, names + gate_memory_names(), init, n_sub, dt_max, model)
 
 
 class EKFEstimator:
@@ -388,7 +402,7 @@ class EKFEstimator:
 
         Returns
         -------
-        out : ndarray (n, 4)
+        out : ndarray (n, n_out)
         memory : ndarray (n, n_mem), only with ``return_memory`` (memory after each sample)
         """
         from frictionlab.runtime.api import CHUNK

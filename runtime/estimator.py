@@ -39,6 +39,7 @@ from frictionlab.models.casadi_ops import clip, safe_speed, smooth_sign
 from frictionlab.models.longitudinal import large_slip_regression, small_slip_regression
 from frictionlab.models.parameters import ModelParameters, ObserverGains, VehicleParameters
 from frictionlab.models.steering import COULOMB_WIDTH
+from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
 from frictionlab.runtime.lateral_model import lateral_model
 from frictionlab.runtime.layout import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import (
@@ -350,15 +351,16 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     new.update({f"peak_block_{i}": b for i, b in enumerate(blocks)})
     mem_next = ca.vertcat(*[new[n] for n in mem_names])
     out = ca.vertcat(mu_hat, alpha_out, mode, mu_lower)
-    fn = ca.Function("step", [mem, meas, flags, dt], [mem_next, out],
-                     ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
-    init = np.zeros(len(mem_names))
+    core = ca.Function("step", [mem, meas, flags, dt], [mem_next, out],
+                       ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
+    fn = with_glitch_gate(core, idx["initialized"], cfg)
+    init = np.zeros(len(mem_names) + len(gate_memory_names()))
     init[idx["mu"]] = cfg.mu_init
     init[idx["mode"]] = OPEN_LOOP
     init[idx["rls_P"]] = cfg.rls_p0
     init[idx["ls_P"]] = 1.0
     init[idx["rls_kbar"]] = cfg.kappa_small_min
-    return StepFunction(fn, mem_names, init, n_sub)
+    return StepFunction(fn, mem_names + gate_memory_names(), init, n_sub)
 
 
 

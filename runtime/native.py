@@ -23,7 +23,88 @@ _LL_P = ctypes.POINTER(ctypes.c_longlong)
 
 
 class LibraryMismatchError(UserInputError):
-    """A build folder does not hold a library for the configs in use (or was tampered with)."""
+    """A build folder does not hold a library for the configs in use: no or a malformed
+    manifest, a build for other configs, a library outside the folder (exit code 2)."""
+
+
+class LibraryModifiedError(FrictionlabFailure):
+    """A library whose sha256 differs from its manifest: modified after the build.
+
+    A failure of the build's integrity (exit code 1), raised alike by
+    :class:`NativeEstimator` and :func:`frictionlab.runtime.codegen.ensure_build`; the
+    library is neither loaded nor replaced.
+    """
+
+
+def library_modified(lib: Path, manifest_path: Path) -> LibraryModifiedError:
+    """The error for a library ``lib`` that does not match ``manifest_path``."""
+    return LibraryModifiedError(
+        f"{lib}: library modified after build (its sha256 differs from {manifest_path}); "
+        "frictionlab neither loads nor replaces it: delete the folder or pass another --lib")
+
+
+_FUNCTIONS = ("dims", "init", "step1", "run")
+_LAYOUT = ("memory", "measurements", "flags", "outputs")
+
+
+def _malformed(path: Path, problem: str) -> LibraryMismatchError:
+    return LibraryMismatchError(
+        f"{path}: malformed manifest ({problem}); it was not written by 'frictionlab "
+        "codegen' or was edited: delete the folder or pass another --lib")
+
+
+def check_manifest(manifest: object, path: Path, full: bool = True) -> dict:
+    """``manifest`` if it has the shape ``frictionlab codegen`` writes, else an error.
+
+    The core (always checked): a JSON object with a string ``build_key`` and a
+    ``library`` object holding a plain file name ``file`` and a string ``sha256``.
+    With ``full`` also ``functions`` (symbol names), ``layout`` (name lists) and
+    ``substeps.n_sub``, i.e. everything loading and reporting a build reads.
+
+    Raises
+    ------
+    LibraryMismatchError
+        Naming ``path`` and what is malformed (never a KeyError/AttributeError later).
+    """
+    if not isinstance(manifest, dict):
+        raise _malformed(path, f"a JSON {type(manifest).__name__}, not an object")
+    if not isinstance(manifest.get("build_key"), str):
+        raise _malformed(path, "no string 'build_key'")
+    lib = manifest.get("library")
+    if not (isinstance(lib, dict) and isinstance(lib.get("file"), str)
+            and isinstance(lib.get("sha256"), str)):
+        raise _malformed(path, "'library' is not an object with string 'file' and 'sha256'")
+    name = lib["file"]
+    if not name or name in (".", "..") or "/" in name or "\\" in name or "\0" in name:
+        raise LibraryMismatchError(f"{path}: the library {name!r} is not inside the build "
+                                   "folder (a plain file name is required)")
+    if not full:
+        return manifest
+    fns = manifest.get("functions")
+    if not (isinstance(fns, dict) and all(isinstance(fns.get(k), str) for k in _FUNCTIONS)):
+        raise _malformed(path, f"'functions' lacks string entries {list(_FUNCTIONS)}")
+    layout = manifest.get("layout")
+    if not (isinstance(layout, dict) and all(isinstance(layout.get(k), list) for k in _LAYOUT)):
+        raise _malformed(path, f"'layout' lacks lists {list(_LAYOUT)}")
+    sub = manifest.get("substeps")
+    if not (isinstance(sub, dict) and isinstance(sub.get("n_sub"), int)):
+        raise _malformed(path, "'substeps' lacks an integer 'n_sub'")
+    return manifest
+
+
+def read_manifest_file(path: Path) -> dict:
+    """The checked manifest at ``path`` (:func:`check_manifest`).
+
+    Raises
+    ------
+    LibraryMismatchError
+        If it is missing, unreadable, not JSON or malformed.
+    """
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as exc:
+        raise LibraryMismatchError(f"{path}: missing or unreadable manifest ({exc})") from None
+    return check_manifest(data, Path(path))
 
 
 def _ptr(a: np.ndarray):
@@ -44,10 +125,7 @@ class NativeEstimator:
 
         folder = Path(folder).resolve()
         mpath = folder / "manifest.json"
-        try:
-            manifest = json.loads(mpath.read_text())
-        except (OSError, ValueError) as exc:
-            raise LibraryMismatchError(f"{mpath}: missing or unreadable manifest ({exc})") from None
+        manifest = read_manifest_file(mpath)
         if manifest.get("build_key") != expected_key:
             raise LibraryMismatchError(
                 f"{folder}: the build is for other configs or versions (manifest key "
@@ -60,8 +138,7 @@ class NativeEstimator:
             raise LibraryMismatchError(f"{lib_path}: library file missing")
         digest = hashlib.sha256(lib_path.read_bytes()).hexdigest()
         if digest != manifest["library"]["sha256"]:
-            raise LibraryMismatchError(f"{lib_path}: sha256 differs from the manifest "
-                                       "(modified after the build)")
+            raise library_modified(lib_path, mpath)
         self.manifest = manifest
         self._lib = ctypes.CDLL(str(lib_path))
         fns = manifest["functions"]

@@ -16,15 +16,17 @@ from frictionlab.models.parameters import quantity as _num
 class EstimatorSettings:
     """A whole estimator file."""
 
-    rate: float = _num("Hz", "nominal sample rate (sets the RK4 sub-steps)", gt=0.0, le=10000.0)
-    mu_min: float = _num("-", "lower clamp of mu_hat", gt=0.0, lt=1.0)
+    rate: float = _num("Hz", "nominal sample rate (sets the RK4 sub-steps)", ge=10.0, le=5000.0)
+    mu_min: float = _num("-", "lower clamp of mu_hat", ge=0.01, lt=1.0)
     mu_max: float = _num("-", "upper clamp of mu_hat", gt=0.1, le=2.0)
-    mu_init: float = _num("-", "mu_hat before any excitation", gt=0.0, le=2.0)
-    min_speed: float = _num("m/s", "low-speed guard: below it every estimate is held", gt=0.0)
+    mu_init: float = _num("-", "mu_hat before any excitation", ge=0.01, le=2.0)
+    min_speed: float = _num("m/s", "low-speed guard: below it every estimate is held", ge=0.1,
+                            le=50.0)
     # preprocessing
     filter_bandwidth: float = _num("Hz", "state-variable filter for delta_dot, delta_ddot and "
-                                   "the steering torques (Eq. 5 sensor)", gt=0.0)
-    filter_damping: float = _num("-", "damping ratio of the state-variable filter", gt=0.0)
+                                   "the steering torques (Eq. 5 sensor)", ge=0.01, le=100.0)
+    filter_damping: float = _num("-", "damping ratio of the state-variable filter", ge=0.05,
+                                 le=10.0)
     load_transfer: bool = field(metadata={"doc": "per-wheel loads from measured ax, ay "
                                           "(cg_height, track) in the observer"})
     speed_reference: str = field(metadata={
@@ -32,17 +34,18 @@ class EstimatorSettings:
         "choices": ("undriven_wheels", "vx")})
     # lateral observer (Eq. 36) -- medium lateral excitation
     lateral_alpha_bar_min: float = _num("-", "min |alpha_f|/alpha_f,sl(lateral_gate_mu) for the "
-                                        "observer", ge=0.0)
+                                        "observer", ge=0.0, le=1.0)
     lateral_gate_mu: float = _num("-", "friction at which the lower excitation gate normalises "
                                   "the slip angle", gt=0.0, le=2.0)
     lateral_alpha_bar_max: float = _num("-", "max |alpha|/alpha_sl (robust stability region)",
                                         gt=0.0, le=1.0)
-    lateral_ay_min: float = _num("m/s^2", "min |ay| for the observer", ge=0.0)
+    lateral_ay_min: float = _num("m/s^2", "min |ay| for the observer", ge=0.0, le=40.0)
     slip_correction_outside_lateral: bool = field(metadata={
         "doc": "outside the lateral mode correct alpha_f with the lateral-force channel "
                "(l1 e1); false gives the paper's open-loop observer (Eq. 37)"})
     # aligning-moment peak (Eqs. 25-26) -- large lateral excitation
-    peak_window: float = _num("s", "sliding window t_h of the moment maximum (Eq. 26)", gt=0.0)
+    peak_window: float = _num("s", "sliding window t_h of the moment maximum (Eq. 26)",
+                              ge=0.01, le=600.0)
     peak_blocks: int = field(metadata={"doc": "block maxima the window is kept in", "ge": 2,
                                        "le": 64})
     peak_rho: float = _num("-", "|rho_f| beyond which the moment peak has been passed", gt=0.0,
@@ -50,21 +53,40 @@ class EstimatorSettings:
     peak_margin: float = _num("-", "factor applied to the moment lower bound (noise)", gt=0.0,
                               le=1.0)
     moment_filter: float = _num("Hz", "low-pass of |tau_a,tot| before the window maximum",
-                                gt=0.0)
+                                ge=0.01, le=100.0)
     # longitudinal
-    kappa_small_min: float = _num("-", "min driven slip for the small-slip RLS", ge=0.0)
-    kappa_small_max: float = _num("-", "max driven slip for the small-slip RLS (Eq. 29)", gt=0.0)
-    kappa_large: float = _num("-", "min driven slip for the large-slip RLS (Eq. 33)", gt=0.0)
+    kappa_small_min: float = _num("-", "min driven slip for the small-slip RLS", ge=0.0,
+                                  le=1.0)
+    kappa_small_max: float = _num("-", "max driven slip for the small-slip RLS (Eq. 29)",
+                                  gt=0.0, le=1.0)
+    kappa_large: float = _num("-", "min driven slip for the large-slip RLS (Eq. 33)", gt=0.0,
+                              le=1.0)
     longitudinal_ay_max: float = _num("m/s^2", "max |ay| for the longitudinal estimators",
-                                      gt=0.0)
-    rls_forgetting: float = _num("-", "forgetting factor of the small-slip RLS", gt=0.0, le=1.0)
-    rls_p0: float = _num("N^2 ...", "initial covariance of the normalised stiffness", gt=0.0)
+                                      gt=0.0, le=40.0)
+    rls_forgetting: float = _num("-", "forgetting factor of the small-slip RLS", ge=0.5, le=1.0)
+    rls_p0: float = _num("N^2 ...", "initial covariance of the normalised stiffness",
+                         ge=1e-9, le=1e9)
     rls_min_samples: float = _num("s", "time of small-slip data before the RLS drives mu_hat",
-                                  ge=0.0)
-    large_slip_forgetting: float = _num("-", "forgetting factor of the large-slip RLS", gt=0.0,
+                                  ge=0.0, le=3600.0)
+    large_slip_forgetting: float = _num("-", "forgetting factor of the large-slip RLS", ge=0.5,
                                         le=1.0)
-    slip_filter: float = _num("Hz", "low-pass of the slip ratio used for switching", gt=0.0)
+    slip_filter: float = _num("Hz", "low-pass of the slip ratio used for switching", ge=0.01,
+                              le=100.0)
     # switching
-    min_dwell: float = _num("s", "minimum time in a mode before switching again", ge=0.0)
+    min_dwell: float = _num("s", "minimum time in a mode before switching again", ge=0.0,
+                            le=600.0)
     rk4_margin: float = _num("-", "target |lambda_max| dt_sub (RK4 is stable below 2.78)",
-                             gt=0.0, lt=2.78)
+                             ge=0.1, lt=2.78)
+    # glitch gate (runtime/gate.py): one implausible sample must not move mu_hat
+    glitch_gate: bool = field(default=True, metadata={
+        "doc": "replace a sample that jumps further than the channel's physical slew rate "
+               "plus its noise band by the last accepted value"})
+    gate_sigma: float = field(default=8.0, metadata={
+        "unit": "-", "doc": "width of the noise band in running means of |innovation|",
+        "ge": 2.0, "le": 1000.0})
+    gate_persist: int = field(default=3, metadata={
+        "doc": "samples after which a value that stays away is accepted as a real change",
+        "ge": 2, "le": 20})
+    gate_scale_time: float = field(default=2.0, metadata={
+        "unit": "s", "doc": "time constant of the running noise scale", "gt": 0.01,
+        "le": 600.0})

@@ -5,10 +5,17 @@ Jacobians on a grid of operating points (normalised slip angles, mu, speed) for
 the gains in use; the state-variable and low-pass filters add their own poles.
 ``n_sub = ceil(|lambda|_max dt / margin)`` keeps every ``|lambda dt_sub|`` inside
 RK4's stability region (|lambda dt| < 2.78 on the real axis).
+
+The sub-steps are unrolled in the generated step (C code and CasADi graph), so their
+number is capped at :data:`MAX_SUBSTEPS`: a gain or filter far too fast for the sample
+rate (``k4: 1.0e+6``, ``filter_bandwidth: 1e+6``) is refused with a
+:class:`~frictionlab.errors.UserInputError` naming it, instead of unrolling 10^5-10^8
+sub-steps and never finishing the code generation.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -16,10 +23,68 @@ import casadi as ca
 import numpy as np
 
 from frictionlab.design.observer import l1_expression
+from frictionlab.errors import UserInputError
 from frictionlab.models.brush import slip_angle_at_saturation
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
 from frictionlab.runtime.settings import EstimatorSettings
+
+MAX_SUBSTEPS = 64
+"""Most RK4 sub-steps per sample: the packaged configs need 1-4 at 100 Hz (``eq22_x10``
+gains: 3-4); beyond 64 the configs are refused (see :func:`substep_count`)."""
+
+_GAIN_NAMES = ("p1", "k1", "k2", "k3", "k4")
+
+
+def substep_count(lam: float, source: str, remedy: str, settings: EstimatorSettings) -> int:
+    """RK4 sub-steps per sample, ``max(1, ceil(lam dt / rk4_margin))``, at most the cap.
+
+    Parameters
+    ----------
+    lam : float
+        Largest pole magnitude [1/s].
+    source : str
+        What gives that pole, for the message (``"k4 = 1e+06"``).
+    remedy : str
+        What to change (``"lower k4"``, ``"lower filter_bandwidth"``).
+    settings : EstimatorSettings
+        ``rate`` and ``rk4_margin``.
+
+    Raises
+    ------
+    UserInputError
+        If the pole is not finite, or more than :data:`MAX_SUBSTEPS` sub-steps would be
+        needed (the message names `source`, the rate, the margin and the remedy).
+    """
+    if not (math.isfinite(lam) and lam >= 0.0):
+        raise UserInputError(f"the fastest pole of the estimator ({source}) is not finite "
+                             f"(|lambda_max| = {lam!r} 1/s): check the vehicle, gains and "
+                             "estimator settings")
+    need = lam / settings.rate / settings.rk4_margin
+    if need > MAX_SUBSTEPS:
+        raise UserInputError(
+            f"{source} gives |lambda_max| = {lam:.3g} 1/s; at rate {settings.rate:g} Hz and "
+            f"rk4_margin {settings.rk4_margin:g} that needs {math.ceil(min(need, 1e18)):.4g} "
+            f"RK4 sub-steps per sample, more than the cap {MAX_SUBSTEPS}: {remedy}, or "
+            "raise rate or rk4_margin")
+    return max(1, math.ceil(need))
+
+
+def _fastest_gain(veh: VehicleParameters, gains: ObserverGains, settings: EstimatorSettings,
+                  lam_obs: float) -> tuple[str, str]:
+    """``(source, remedy)`` of the observer's fastest pole: the gain whose halving lowers it
+    most, or the vehicle's own dynamics if no gain matters."""
+    best, drop = None, 0.0
+    for name in _GAIN_NAMES:
+        half = dataclasses.replace(gains, **{name: 0.5 * getattr(gains, name)})
+        with np.errstate(all="ignore"):
+            lam = float(np.max(observer_poles(veh, half, settings)))
+        if math.isfinite(lam) and lam_obs - lam > drop:
+            best, drop = name, lam_obs - lam
+    if best is None or drop < 0.1 * lam_obs:
+        return ("the observer's own dynamics (Eq. 9: tire.cp, tire.l, mass, a, b of the "
+                "vehicle)", "lower the gains")
+    return f"{best} = {getattr(gains, best):g}", f"lower {best}"
 
 
 @dataclass(frozen=True)
@@ -75,12 +140,28 @@ def observer_poles(veh: VehicleParameters, gains: ObserverGains, settings: Estim
 
 def choose_substeps(veh: VehicleParameters, gains: ObserverGains,
                     settings: EstimatorSettings) -> SubStepChoice:
-    """Sub-steps per sample so that ``|lambda_max| dt_sub <= settings.rk4_margin``."""
-    lam_obs = float(np.max(observer_poles(veh, gains, settings)))
-    wn = 2.0 * math.pi * settings.filter_bandwidth
-    filters = [wn, 2.0 * math.pi * settings.moment_filter, 2.0 * math.pi * settings.slip_filter]
-    lam = max([lam_obs, *filters])
+    """Sub-steps per sample so that ``|lambda_max| dt_sub <= settings.rk4_margin``.
+
+    Raises
+    ------
+    UserInputError
+        More than :data:`MAX_SUBSTEPS` would be needed, naming the gain or filter
+        setting that gives the fastest pole (see :func:`substep_count`).
+    """
+    with np.errstate(all="ignore"):
+        lam_obs = float(np.max(observer_poles(veh, gains, settings)))
+    filters = {name: 2.0 * math.pi * getattr(settings, name)
+               for name in ("filter_bandwidth", "moment_filter", "slip_filter")}
+    lam = max([lam_obs, *filters.values()])
     dt = 1.0 / settings.rate
-    n_sub = max(1, math.ceil(lam * dt / settings.rk4_margin))
+    if lam_obs >= max(filters.values()) or not math.isfinite(lam_obs):
+        source, remedy = ("the observer", "lower the gains")
+        if lam_obs / settings.rate / settings.rk4_margin > MAX_SUBSTEPS:
+            source, remedy = _fastest_gain(veh, gains, settings, lam_obs)
+    else:
+        knob = max(filters, key=filters.__getitem__)
+        source, remedy = f"{knob} = {getattr(settings, knob):g} Hz", f"lower {knob}"
+    n_sub = substep_count(lam if math.isfinite(lam_obs) else lam_obs, source, remedy,
+                          settings)
     n_grid = 8 * 15 * 15 * 4
     return SubStepChoice(lam, lam_obs, n_sub, dt, n_sub * settings.rk4_margin / lam, n_grid)

@@ -68,7 +68,7 @@ def test_scale_offset_and_ratio():
     ("channels:\n  ay: {source: A, steering_ratio: 16}\n", "channels.ay.steering_ratio",
      "only for delta"),
     ("channels:\n  vx: {source: V, gain: 2}\n", "channels.vx.gain", "unknown key"),
-    ("channels:\n  vx: {source: V}\nrate: -1\n", "rate", "> 0"),
+    ("channels:\n  vx: {source: V}\nrate: -1\n", "rate", ">= 10"),
     ("channels: {}\n", "channels", "non-empty"),
     ("channels:\n  vx: {source: V}\nsample_rate: 100\n", "sample_rate", "unknown key"),
 ])

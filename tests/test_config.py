@@ -279,12 +279,12 @@ BAD_VEHICLES = [
      r"expected a number.*got a mapping"),
     ("number name", lambda d: _set(d, "name", 7), "name", r"expected a string, got integer 7"),
     ("negative mass", lambda d: _set(d, "mass", -2050.0), "mass",
-     r"must be > 0, got -2050\.0 \(kg\)"),
-    ("zero mass", lambda d: _set(d, "mass", 0), "mass", r"must be > 0, got 0\.0 \(kg\)"),
+     r"must be >= 50, got -2050\.0 \(kg\)"),
+    ("zero mass", lambda d: _set(d, "mass", 0), "mass", r"must be >= 50, got 0\.0 \(kg\)"),
     ("negative cp", lambda d: _set(d, "tire.cp", -3.0), "tire.cp",
-     r"must be > 0, got -3\.0 \(N/m\^2\)"),
+     r"must be >= 1000, got -3\.0 \(N/m\^2\)"),
     ("l too long", lambda d: _set(d, "tire.l", 1.0), "tire.l", r"must be < 1, got 1\.0 \(m\)"),
-    ("negative a", lambda d: _set(d, "a", -1.5), "a", r"must be > 0, got -1\.5 \(m\)"),
+    ("negative a", lambda d: _set(d, "a", -1.5), "a", r"must be >= 0\.05, got -1\.5 \(m\)"),
     ("drive middle", lambda d: _set(d, "drive", "middle"), "drive",
      r"must be one of: rear, front, all; got 'middle'"),
     ("NaN", lambda d: _set(d, "yaw_inertia", float("nan")), "yaw_inertia",
@@ -298,7 +298,7 @@ BAD_VEHICLES = [
     ("map not a list", lambda d: _set(d, "longitudinal.stiffness_map", {"mu": 0.5, "K": 1e4}),
      "longitudinal.stiffness_map", r"expected a list, got a mapping"),
     ("map entry bad K", lambda d: d["longitudinal"]["stiffness_map"][1].update(K=-1.0),
-     "longitudinal.stiffness_map[1].K", r"must be > 0, got -1\.0 \(N\)"),
+     "longitudinal.stiffness_map[1].K", r"must be >= 100, got -1\.0 \(N\)"),
     ("map entry unknown", lambda d: d["longitudinal"]["stiffness_map"][2].update(k=1.0),
      "longitudinal.stiffness_map[2].k", r"unknown key 'k'"),
     ("map entry missing", lambda d: d["longitudinal"]["stiffness_map"][0].pop("mu"),
@@ -438,7 +438,7 @@ def test_gains_invalid_l1_form(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("key", "value", "message"), [
-    ("k4", 0.0, r"must be > 0, got 0\.0"),
+    ("k4", 0.0, r"must be >= 1e-15, got 0\.0"),
     ("p1", "52.4", r"expected a number, got string '52\.4'"),
     ("k1", False, r"expected a number, got boolean false"),
 ])

@@ -26,7 +26,8 @@ def _tiny_config(tmp_path):
 def test_design_command_writes_gains(tmp_path, capsys):
     out = tmp_path / "gains.yaml"
     code = main(["design", "--vehicle", "jaguar_s_type", "--config",
-                 str(_tiny_config(tmp_path)), "--out", str(out), "--plot", str(tmp_path)])
+                 str(_tiny_config(tmp_path)), "--out", str(out), "--plot",
+                 str(tmp_path / "plots")])
     assert code == 0
     g = load_gains(out)
     assert {"rs_fraction", "rs_fraction_paper_gains", "rs_fraction_unit_gains",
@@ -36,7 +37,7 @@ def test_design_command_writes_gains(tmp_path, capsys):
     assert g.design["search"]["paper"]["iterations"] >= 1
     assert g.l1_form == "plain" and g.design["d_factor"] == 0.01
     assert "RS fraction" in capsys.readouterr().out
-    assert (tmp_path / "fig7_alpha_plane.png").is_file()
+    assert (tmp_path / "plots" / "fig7_alpha_plane.png").is_file()
 
 
 def test_missing_vehicle_is_usage_error(tmp_path):

@@ -186,7 +186,10 @@ def test_hold_low_speed_reset_and_disabled_update(runs, ekf):
     for kind, x, fl in (("hold", meas[k], _flags(hold=1)),
                         ("slow", np.where(np.array(MEAS_NAMES) == "vx", 1.0, meas[k]), _flags()),
                         ("disabled", meas[k], _flags(enable_lateral=0))):
-        m1, out = fn(m0, x, fl, 0.01)
+        start = m0.copy()
+        if kind == "slow":  # the car has slowed down: a lasting low speed, not a glitch
+            start[names.index("gate_held_vx")] = 1.0
+        m1, out = fn(start, x, fl, 0.01)
         m1, out = np.asarray(m1).ravel(), np.asarray(out).ravel()
         assert out[2] == OPEN_LOOP, kind
         assert out[0] == pytest.approx(m0[i_mu], abs=1e-15), kind
@@ -251,8 +254,8 @@ def test_cli_estimate_method_ekf_writes_the_pinned_file(tmp_path, simulated, cap
                  "--out", str(out)]) == 0
     with open(out, newline="") as fh:
         header = next(csv.reader(fh))
-    assert tuple(header) == ESTIMATE_COLUMNS == ("t", "mu_hat", "alpha_f_hat", "mode",
-                                                 "mu_lower")
+    assert ESTIMATE_COLUMNS == ("t", "mu_hat", "alpha_f_hat", "mode", "mu_lower")
+    assert tuple(header) == ESTIMATE_COLUMNS + ("rejected",)  # pinned first, then extras
     est = read_estimate(out)
     assert len(est.t) == len(res.log["t"])
     assert set(est.mode_names) <= {"lateral", "open_loop"}

@@ -14,7 +14,11 @@ from frictionlab.runtime import codegen
 from frictionlab.runtime.api import Estimator
 from frictionlab.runtime.estimator import MEAS_BOUNDS, MEAS_NAMES
 from frictionlab.runtime.modes import MODES
-from frictionlab.runtime.native import LibraryMismatchError, NativeEstimator
+from frictionlab.runtime.native import (
+    LibraryMismatchError,
+    LibraryModifiedError,
+    NativeEstimator,
+)
 from frictionlab.simulator.scenarios import scenario_names
 
 
@@ -156,7 +160,7 @@ def test_refuses_a_tampered_library(lib, tmp_path):
     data = bytearray(so.read_bytes())
     data[-10] ^= 0xFF
     so.write_bytes(bytes(data))
-    with pytest.raises(LibraryMismatchError, match="sha256"):
+    with pytest.raises(LibraryModifiedError, match="sha256"):  # a failure: exit code 1
         NativeEstimator(copy, inputs().key(codegen.find_compiler()))
     (copy / "manifest.json").unlink()
     with pytest.raises(LibraryMismatchError, match="manifest"):

@@ -57,7 +57,7 @@ def test_estimate_cli_writes_the_pinned_file(lib, tmp_path):
     assert main(["estimate", str(log), "--gains", "designed_jaguar_s_type", "--lib", str(lib),
                  "--out", str(est)]) == 0
     header = est.read_text().splitlines()[0]
-    assert tuple(header.split(",")) == ESTIMATE_COLUMNS
+    assert tuple(header.split(",")) == ESTIMATE_COLUMNS + ("rejected",)
     res = read_estimate(est)
     assert len(res.t) == 6001 and np.all(np.isfinite(res.mu_hat))
     # the casadi backend writes the same estimate

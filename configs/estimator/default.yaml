@@ -30,3 +30,8 @@ large_slip_forgetting: 0.98
 slip_filter: 5.0              # Hz
 min_dwell: 0.2                # s
 rk4_margin: 2.0
+# glitch gate (docs/estimator.md#glitch-gate): one implausible sample must not move mu_hat
+glitch_gate: true
+gate_sigma: 8.0               # noise band, in running means of |innovation|
+gate_persist: 3               # samples after which a lasting jump is accepted as real
+gate_scale_time: 2.0          # s, time constant of the running noise scale

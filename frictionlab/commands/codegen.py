@@ -21,11 +21,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("codegen", help="generate and compile the C estimator",
                        description="Generate C code for the integrated estimator (CasADi), "
                                    "compile it into a shared library and write manifest.json. "
-                                   "A build whose manifest matches is reused.")
+                                   "A build whose manifest matches is reused (no compiler "
+                                   "needed); a non-empty folder that is not a frictionlab "
+                                   "build, or a modified library, is refused.")
     p.add_argument("--vehicle", default=None, help="vehicle YAML (default jaguar_s_type)")
     p.add_argument("--gains", default=None, help="gains YAML (default paper_eq22)")
     p.add_argument("--estimator-config", default=None, help="estimator YAML (default: packaged)")
-    p.add_argument("--out", required=True, help="build folder")
+    p.add_argument("--out", required=True,
+                   help="build folder: new, empty, or an earlier frictionlab build")
     p.set_defaults(handler=run)
 
 
@@ -35,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
                          load_estimator_settings(args.estimator_config))
     info = ensure_build(inputs, Path(args.out))
     m = info.manifest
+    if info.notice:
+        print(f"notice: {info.notice}", file=sys.stderr)
     if info.reused:
         print(f"{info.folder}: up to date (build key {m['build_key'][:12]})", file=sys.stderr)
     else:

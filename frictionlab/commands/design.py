@@ -11,9 +11,21 @@ from frictionlab.design.pipeline import run_design
 from frictionlab.design.search import SearchProgress
 from frictionlab.design.settings import DesignSettings
 from frictionlab.errors import UserInputError
+from frictionlab.output_files import (
+    check_output_folder,
+    prepare_output_folder,
+    refuse_foreign_file,
+    refuse_output_is_input,
+    signed_text,
+    write_signed_text,
+)
 
 DEFAULT_CONFIG = "default"
 """Packaged design configuration ``configs/design/default.yaml``."""
+
+GAINS_KIND = "gains"
+"""Signature kind of the gains YAML this command writes (an existing ``--out`` is
+replaced only if it is such a file, unchanged, or with ``--overwrite``)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -25,9 +37,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--vehicle", required=True, help="vehicle YAML or packaged name")
     parser.add_argument("--config", default=DEFAULT_CONFIG,
                         help="design settings YAML or packaged name (default: default)")
-    parser.add_argument("--out", required=True, help="GAINS.yaml to write")
+    parser.add_argument("--out", required=True,
+                        help="GAINS.yaml to write; an existing file is replaced only if "
+                             "frictionlab design wrote it and it is unchanged (else refused, "
+                             "see --overwrite)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing --out file even if frictionlab did not "
+                             "write it")
     parser.add_argument("--plot", default=None, metavar="DIR",
-                        help="write the Fig. 7 plots into DIR")
+                        help="write the Fig. 7 plots into DIR: a new or empty folder, or an "
+                             "earlier --plot folder of frictionlab")
     parser.set_defaults(handler=run)
     return parser
 
@@ -39,21 +58,28 @@ def _print_progress(item: SearchProgress) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the design; returns the exit code."""
+    refuse_output_is_input(args.out, (args.vehicle, args.config))
+    refuse_foreign_file(args.out, signed_text(GAINS_KIND), overwrite=args.overwrite)
+    if args.plot:
+        check_output_folder(args.plot, "plots", option="--plot")
     vehicle = load_vehicle(args.vehicle)
     settings = load_dataclass(resolve_config(args.config, "design"), DesignSettings)
     out = Path(args.out)
     if not out.parent.exists():
         raise UserInputError(f"--out: directory {out.parent} does not exist")
     result = run_design(vehicle, settings, progress=_print_progress)
-    save_yaml(result.gains, out, header="Observer gains designed by `frictionlab design` "
-              "(Eqs. 14-16); metrics on the validation grid.")
+    refuse_foreign_file(out, signed_text(GAINS_KIND), overwrite=args.overwrite)  # again
+    write_signed_text(out, GAINS_KIND, lambda tmp: save_yaml(
+        result.gains, tmp, header="Observer gains designed by `frictionlab design` "
+        "(Eqs. 14-16); metrics on the validation grid."))
     print(f"RS fraction (validation grid): designed {result.rs_fraction:.5f}, "
           f"paper Eq. 22 {result.rs_fraction_paper_gains:.5f}, "
           f"unit {result.rs_fraction_unit_gains:.5f}; wall time {result.wall_time:.1f} s")
     if args.plot:
         from frictionlab.design.plots import plot_fig7
 
-        files = plot_fig7(vehicle, settings, result.gains, Path(args.plot))
+        folder = prepare_output_folder(args.plot, "plots", option="--plot")
+        files = plot_fig7(vehicle, settings, result.gains, folder)
         for f in files:
             print(f"wrote {f}")
     print(f"wrote {out}", file=sys.stdout)

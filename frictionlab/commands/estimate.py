@@ -9,8 +9,9 @@ import warnings
 
 from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
-from frictionlab.estimates import write_estimate
+from frictionlab.estimates import is_estimate_file, write_estimate
 from frictionlab.ingest import load_measurements
+from frictionlab.output_files import refuse_foreign_file, refuse_output_is_input
 from frictionlab.runtime.api import METHODS, create_estimator
 from frictionlab.runtime.modes import MODES
 
@@ -31,12 +32,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="build folder (default: a cache folder keyed by the manifest hash)")
     p.add_argument("--backend", choices=("c", "casadi"), default="c")
     p.add_argument("--method", choices=sorted(METHODS), default="integrated")
-    p.add_argument("--out", required=True, help="estimate file (.csv)")
+    p.add_argument("--out", required=True,
+                   help="estimate file (.csv); an existing file is replaced only if it is "
+                        "an estimate frictionlab wrote (else refused, see --overwrite)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out file even if frictionlab did not write it")
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab estimate``."""
+    refuse_output_is_input(args.out, (args.log, args.channel_map, args.vehicle, args.gains,
+                                      args.estimator_config))
+    refuse_foreign_file(args.out, is_estimate_file, overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ingested = load_measurements(args.log, args.channel_map, require=("lateral",))
@@ -58,9 +66,18 @@ def run(args: argparse.Namespace) -> int:
             print(f"warning: {w.message}", file=sys.stderr)
         dt = time.perf_counter() - t0
         if est.build is not None:
+            if est.build.notice:
+                print(f"notice: {est.build.notice}", file=sys.stderr)
             state = "reused" if est.build.reused else "built"
             print(f"library {state}: {est.build.folder}", file=sys.stderr)
-    write_estimate(result, args.out)
+    refuse_foreign_file(args.out, is_estimate_file, overwrite=args.overwrite)  # again: a
+    write_estimate(result, args.out)  # build may have taken minutes
+    rejected = result.rejection_counts()
+    if rejected:
+        listed = ", ".join(f"{n} {c}" for n, c in rejected.items())
+        print(f"warning: the glitch gate replaced {sum(rejected.values())} implausible "
+              f"sample value(s) by the channel's last plausible value ({listed}); see the "
+              "'rejected' column", file=sys.stderr)
     names = result.mode_names
     occ = ", ".join(f"{m} {100 * names.count(m) / max(len(names), 1):.0f} %" for m in MODES)
     print(f"wrote {args.out}: {len(result.t)} samples in {dt * 1e3:.0f} ms "

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from frictionlab.config import load_vehicle
@@ -14,8 +12,18 @@ from frictionlab.errors import UserInputError
 from frictionlab.estimates import read_estimate
 from frictionlab.evaluation import evaluate
 from frictionlab.ingest import load_measurements
-from frictionlab.logs import read_log
+from frictionlab.logs import check_log_path, read_log
+from frictionlab.output_files import (
+    refuse_foreign_file,
+    refuse_output_is_input,
+    sign_json,
+    signed_json,
+    write_text_atomic,
+)
 from frictionlab.runtime.modes import MODES
+
+METRICS_KIND = "evaluation"
+"""Signature kind of the ``--json`` metrics (``"written_by"`` key)."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,12 +39,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="channel map: vendor channel names and units -> canonical columns")
     p.add_argument("--vehicle", default=None, help="vehicle YAML (for the slip angle; "
                                                    "default jaguar_s_type)")
-    p.add_argument("--json", default=None, help="write the metrics as JSON")
+    p.add_argument("--json", default=None,
+                   help="write the metrics as JSON; an existing file is replaced only if "
+                        "frictionlab evaluate wrote it and it is unchanged (else refused, "
+                        "see --overwrite)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --json file even if frictionlab did not write it")
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab evaluate``."""
+    refuse_output_is_input(args.json, (args.estimate, args.log, args.channel_map, args.vehicle),
+                           option="--json")
+    refuse_foreign_file(args.json, signed_json(METRICS_KIND), option="--json",
+                        overwrite=args.overwrite)
+    check_log_path(args.estimate)  # a regular file within the log size limit (not a FIFO)
     est = read_estimate(args.estimate)
     log = (read_log(args.log, require=("any",)) if args.channel_map is None
            else load_measurements(args.log, args.channel_map, require=("any",)).log)
@@ -63,9 +81,6 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        with os.fdopen(fd, "w") as fh:
-            json.dump(ev.as_dict(), fh, indent=2)
-        os.replace(tmp, path)
+        write_text_atomic(path, json.dumps(sign_json(ev.as_dict(), METRICS_KIND), indent=2))
         print(f"wrote {path}", file=sys.stderr)
     return 0

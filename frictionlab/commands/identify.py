@@ -11,6 +11,11 @@ from frictionlab.config import load_dataclass, load_vehicle, resolve_config
 from frictionlab.errors import UserInputError
 from frictionlab.ingest import gap_free_log
 from frictionlab.logs import read_log
+from frictionlab.output_files import (
+    check_output_folder,
+    prepare_output_folder,
+    refuse_output_is_input,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -21,11 +26,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "resistances from driving logs with IPOPT (Sec. 5.2).")
     p.add_argument("logs", nargs="+", metavar="LOG", help="canonical logs (.csv/.parquet)")
     p.add_argument("--vehicle", required=True, help="base vehicle YAML (path or packaged name)")
-    p.add_argument("--out", required=True, help="identified vehicle YAML to write")
+    p.add_argument("--out", required=True,
+                   help="identified vehicle YAML to write (and ID.report.json beside it); "
+                        "existing files are replaced only if frictionlab wrote them and they "
+                        "are unchanged (else refused, see --overwrite)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace existing --out files even if frictionlab did not write them")
     p.add_argument("--only", choices=("tire", "steering", "longitudinal"), default=None,
                    help="identify only one group of parameters")
     p.add_argument("--report", default=None, metavar="DIR",
-                   help="also write a Markdown report with PNG plots into DIR")
+                   help="also write a Markdown report with PNG plots into DIR: a new or "
+                        "empty folder, or an earlier --report folder of frictionlab")
     p.add_argument("--channel-map", default=None, metavar="MAP.yaml",
                    help="channel map: vendor channel names and units -> canonical columns")
     p.add_argument("--config", default=None,
@@ -36,7 +47,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab identify``."""
     from frictionlab.identification.api import identify
-    from frictionlab.identification.report import write_outputs
+    from frictionlab.identification.report import refuse_foreign_outputs, write_outputs
     from frictionlab.identification.settings import IdentificationSettings
 
     out = Path(args.out)
@@ -44,6 +55,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserInputError(f"--out {out}: the extension must be .yaml")
     if not out.parent.exists():
         raise UserInputError(f"--out {out}: directory {out.parent} does not exist")
+    inputs = (*args.logs, args.vehicle, args.config, args.channel_map)
+    refuse_output_is_input(out, inputs)
+    refuse_output_is_input(out.with_name(out.stem + ".report.json"), inputs)
+    refuse_foreign_outputs(out, args.overwrite)
+    if args.report is not None:
+        check_output_folder(args.report, "report", option="--report")
     veh = load_vehicle(args.vehicle)
     settings = load_dataclass(resolve_config(args.config or "default", "identification"),
                               IdentificationSettings)
@@ -66,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
             say(f"  {p.name} = {p.value:.5g} {p.unit} +- {p.std_error:.2g}{ci}")
     for k, v in res.skipped.items():
         say(f"  not identified: {k}: {v}")
+    refuse_foreign_outputs(out, args.overwrite)  # again: the fits may have taken minutes
+    if args.report is not None:
+        prepare_output_folder(args.report, "report", option="--report")
     for path in write_outputs(res, out, args.report):
         say(f"wrote {path}")
     return 0

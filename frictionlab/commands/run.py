@@ -7,8 +7,10 @@ import sys
 import time
 from pathlib import Path
 
-from frictionlab.config import load_vehicle
-from frictionlab.pipeline import load_run_settings, run_pipeline
+from frictionlab.config import ConfigError, load_vehicle
+from frictionlab.errors import FrictionlabFailure, UserInputError
+from frictionlab.logs import LogError
+from frictionlab.pipeline import RUN_STATUS, load_run_settings, run_pipeline
 from frictionlab.simulator.api import load_simulator_settings
 
 
@@ -23,7 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sim-config", default=None, help="simulator YAML (default: packaged)")
     p.add_argument("--run-config", default=None,
                    help="run YAML (default: packaged 'default', or 'quick' with --quick)")
-    p.add_argument("--out", default="frictionlab-out", help="run folder (default frictionlab-out)")
+    p.add_argument("--out", default="frictionlab-out",
+                   help="run folder: new, empty or an earlier run's (default frictionlab-out); "
+                        "a non-empty folder frictionlab did not create is refused")
     p.add_argument("--quick", action="store_true", help="fewer maneuvers, coarse design (~1 min)")
     p.set_defaults(handler=run)
 
@@ -38,7 +42,17 @@ def run(args: argparse.Namespace) -> int:
     def progress(stage: str, message: str, seconds: float) -> None:
         print(f"[{stage:>13s}] {seconds:6.1f} s  {message}", file=sys.stderr, flush=True)
 
-    res = run_pipeline(base, sim, Path(args.out), settings, progress=progress)
+    try:
+        res = run_pipeline(base, sim, Path(args.out), settings, progress=progress)
+    except (UserInputError, ConfigError, LogError, FrictionlabFailure, OSError) as exc:
+        stage = getattr(exc, "run_stage", None)
+        if stage is None:  # refused before the run started (the folder): the usual message
+            raise
+        text = str(exc) if not isinstance(exc, OSError) else (
+            f"{exc.strerror or exc}" + (f": {exc.filename}" if exc.filename else ""))
+        print(f"frictionlab run: error: run failed in stage {stage}: {text} "
+              f"(status in {Path(args.out) / RUN_STATUS})", file=sys.stderr)
+        return 1 if isinstance(exc, (FrictionlabFailure, OSError)) else 2
     print(f"\n{'method':14s} {'mean err':>9s} {'max err':>8s} {'mean delay':>11s}"
           f" {'max delay':>10s} {'untracked':>10s}")
     for m, s in res.summary.items():

@@ -9,7 +9,8 @@ from pathlib import Path
 from frictionlab.config import load_vehicle
 from frictionlab.errors import UserInputError
 from frictionlab.logs import write_log
-from frictionlab.simulator.api import load_simulator_settings, simulate
+from frictionlab.output_files import refuse_foreign_file, refuse_output_is_input
+from frictionlab.simulator.api import is_simulated_log, load_simulator_settings, simulate
 from frictionlab.simulator.scenarios import scenario_descriptions
 
 
@@ -22,11 +23,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vehicle", default=None,
                    help="vehicle YAML (path or packaged name; default jaguar_s_type)")
     p.add_argument("--scenario", help="scenario name (see --list)")
-    p.add_argument("--out", help="output log, .csv or .parquet")
+    p.add_argument("--out", help="output log, .csv or .parquet; an existing file is replaced "
+                                 "only if it is a log frictionlab simulated (else refused, see "
+                                 "--overwrite)")
     p.add_argument("--sim-config", default=None,
                    help="simulator YAML (sensors, driver; default: packaged 'default')")
     p.add_argument("--seed", type=int, default=None, help="override the sensor noise seed")
-    p.add_argument("--plot", default=None, help="also write an overview plot (PNG)")
+    p.add_argument("--plot", default=None,
+                   help="also write an overview plot (PNG); an existing file is replaced only "
+                        "if it is a PNG frictionlab wrote")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out or --plot file even if frictionlab did not "
+                        "write it")
     p.add_argument("--list", action="store_true", help="list the scenarios and exit")
     p.set_defaults(handler=run)
 
@@ -42,6 +50,14 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):
         raise UserInputError(f"--out {out}: the extension must be .csv or .parquet")
+    refuse_output_is_input(out, (args.vehicle, args.sim_config))
+    refuse_output_is_input(args.plot, (out, args.vehicle, args.sim_config), option="--plot")
+    refuse_foreign_file(out, is_simulated_log, overwrite=args.overwrite)
+    if args.plot:
+        from frictionlab.plots import is_frictionlab_png
+
+        refuse_foreign_file(args.plot, is_frictionlab_png, option="--plot",
+                            overwrite=args.overwrite)
     veh = load_vehicle(args.vehicle)
     settings = load_simulator_settings(args.sim_config)
     if args.seed is not None:

@@ -12,6 +12,11 @@ _NOISY = ("vx", "ax", "ay", "r", "delta", "delta_dot", "tau_s", "tau_m", "vy_ref
           "tau_a_ref")
 _WHEELS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
 
+SIMULATED_COLUMNS = ("t", "vx", "ax", "ay", "r", "delta", "tau_s", "tau_m") + _WHEELS + (
+    "delta_dot", "grade", "vy_ref", "tau_a_ref", "mu_ref")
+"""The columns of every simulated log, in this order (the canonical order, without
+``r_dot``); ``frictionlab simulate`` recognises its own earlier logs by them."""
+
 
 def apply_sensors(truth: Mapping[str, np.ndarray], cfg: SensorSettings) -> dict[str, np.ndarray]:
     """Build the canonical log columns from truth signals.
@@ -45,9 +50,7 @@ def apply_sensors(truth: Mapping[str, np.ndarray], cfg: SensorSettings) -> dict[
         noisy[name] = clean[name] + bias + sigma * rng.standard_normal(n)
     for wh in _WHEELS:
         noisy[wh] = truth[wh] + cfg.noise.omega * rng.standard_normal(n)
-    order = ("vx", "ax", "ay", "r", "delta", "tau_s", "tau_m") + _WHEELS + (
-        "delta_dot", "grade", "vy_ref", "tau_a_ref", "mu_ref")
-    for name in order:
+    for name in SIMULATED_COLUMNS[1:]:
         if name == "grade":
             out[name] = np.asarray(truth["grade"], dtype=float)
         elif name == "mu_ref":
