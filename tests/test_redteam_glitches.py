@@ -12,6 +12,7 @@ nothing.
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ from frictionlab.cli import main
 from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.estimates import read_estimate
-from frictionlab.logs import write_log
+from frictionlab.logs import read_log, write_log
 from frictionlab.runtime.api import Estimator, create_estimator
 from frictionlab.runtime.gate import gate_memory_names, rejected_channels
 from frictionlab.runtime.layout import MEAS_BOUNDS, MEAS_NAMES, MEAS_RATE_LIMITS, OUT_NAMES
@@ -221,3 +222,24 @@ def test_glitches_in_the_optional_channels(setup, simulated, channel):
             assert est.rejection_counts() == {channel: 1}
             worst = max(worst, np.max(np.abs(est.mu_hat - clean.mu_hat)))
     assert worst <= GLITCH_TOL
+
+
+REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" / "log.csv"
+
+
+@pytest.mark.skipif(not REAL_LOG.is_file(), reason="the shared real log is not beside the repo")
+def test_the_real_track_log_keeps_its_data_and_loses_its_glitch():
+    """The real log has one corrupted steer sample (0.478 rad among -0.048 at 671.67 s);
+    its noisy accelerometers (up to 6 m/s^2 between samples) must not be gated."""
+    lg = read_log(REAL_LOG, require="any")
+    log = {k: np.asarray(lg[k]) for k in lg}
+    n = len(log["t"])
+    log["tau_s"] = np.zeros(n)  # no torque channels: the gate itself is what is tested
+    log["tau_m"] = np.zeros(n)
+    est = Estimator(load_vehicle("stanford_track_car"), load_gains("paper_eq22"),
+                    load_estimator_settings(None), backend="casadi")
+    with pytest.warns(UserWarning):  # no wheel speeds
+        res = est.run(log)
+    i = int(np.argmin(np.abs(log["t"] - 671.67)))
+    assert "delta" in rejected_channels(res.rejected[i])
+    assert sum(res.rejection_counts().values()) <= 5e-4 * n  # measured 6 of 55 001
