@@ -25,8 +25,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from identification_support import BASE, TRUTH, truth_log  # noqa: E402
 from test_identification_recovery import SCENARIOS, settings_for_truth  # noqa: E402
-from test_identification_support import BASE, TRUTH, truth_log  # noqa: E402
 
 from frictionlab.config import load_vehicle  # noqa: E402
 from frictionlab.identification.api import identify  # noqa: E402

@@ -19,6 +19,7 @@ from frictionlab.design.pipeline import run_design
 from frictionlab.design.region import RegionEvaluator, sample_margin_function
 from frictionlab.design.settings import DesignSettings
 from frictionlab.models.functions import parameter_vector
+from frictionlab.settings_files import load_paper_gains
 
 PAPER = np.array([52.4, 2.5e-9, 2.8e-6, 1.8e-8, 1.9e-4])  # Eq. 22
 
@@ -48,7 +49,8 @@ def main() -> None:
     loop_rate = count / (time.perf_counter() - t0)
 
     t0 = time.perf_counter()
-    result = run_design(veh, dataclasses.replace(settings))
+    result = run_design(veh, dataclasses.replace(settings),
+                        paper_gains=load_paper_gains(settings))
     wall = time.perf_counter() - t0
     print(json.dumps({
         "rs_evaluations_per_s_casadi_map": round(vec_rate),

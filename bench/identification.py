@@ -43,7 +43,7 @@ from scipy.sparse import csc_matrix
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_identification_support import BASE, truth_log  # noqa: E402
+from identification_support import BASE, truth_log  # noqa: E402
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config  # noqa: E402
 from frictionlab.identification.segments import detect_segments  # noqa: E402

@@ -1,11 +1,14 @@
-"""Throughput of the integrated estimator (prints JSON).
+"""Throughput of the integrated estimator and the EKF (prints JSON).
 
 A 1-hour 100 Hz log (360 000 samples, the daily_driving scenario repeated) through:
-the C batch path (one ctypes call), per-sample ctypes calls, the ``casadi`` backend
-(``mapaccum`` in chunks, and one ``casadi.Function`` call per sample), and a plain C
-program looping over the same generated step (the practical limit), all in one run so
-that ratios are meaningful on a noisy machine.  Also: codegen + compile time of a fresh
-build and the reuse time of a second one.
+the C batch path (one ctypes call), per-sample ctypes calls (``NativeEstimator.step``,
+the thin layer, and ``Estimator.step``, the public call that also copies its output),
+the ``casadi`` backend (``mapaccum`` in chunks, and one ``casadi.Function`` call per
+sample), and a plain C program looping over the same generated step (the practical
+limit), all in one run so that ratios are meaningful on a noisy machine.  The EKF's C
+build goes through the same runner: its C batch, per-sample call and ``casadi``
+``mapaccum`` are under ``ekf``.  Also: codegen + compile time of a fresh build and the
+reuse time of a second one.
 
 Usage: ``python bench/runtime.py [--samples N] [--gains NAME]``
 """
@@ -22,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
-from frictionlab.runtime.api import Estimator, measurement_matrix, method_flags
+from frictionlab.runtime.api import EKFEstimator, Estimator, measurement_matrix, method_flags
 from frictionlab.runtime.codegen import BuildInputs, ensure_build, find_compiler
+from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
 from frictionlab.simulator.api import load_simulator_settings, simulate
 
 C_TIMER = r"""
@@ -65,6 +68,11 @@ def _best(fn, repeat: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def m_cas_n(n: int) -> int:
+    """Samples run through the (slow) ``casadi`` backend; its time is scaled to ``n``."""
+    return min(n, 60_000)
 
 
 def main() -> None:
@@ -113,10 +121,41 @@ def main() -> None:
                 for i in range(m):
                     nat.step(mem, meas[i], flags[i], 0.01)
 
-            t_step = _best(per_step, 1) / m * n
+            t_step = _best(per_step, args.repeat) / m * n
+            est.reset()
+
+            def api_step():
+                for i in range(m):
+                    est.step(meas[i], 0.01, flags[i])
+
+            t_api = _best(api_step, 1) / m * n
+
+        ekf_flags = np.ascontiguousarray(np.tile(method_flags("ekf", has_w, has_dd), (n, 1)))
+        ekf_settings = load_ekf_settings(None)
+        t0 = time.perf_counter()
+        with EKFEstimator(veh, settings, ekf_settings, "c", build_dir=tmp / "ekf") as ekf:
+            ekf_build_s = time.perf_counter() - t0
+
+            def ekf_batch():
+                ekf.reset()
+                ekf.run_arrays(meas, ekf_flags, dt)
+
+            t_ekf_batch = _best(ekf_batch, args.repeat)
+            ekf.reset()
+            nat_e, mem_e = ekf._native, ekf._mem
+
+            def ekf_step():
+                for i in range(m):
+                    nat_e.step(mem_e, meas[i], ekf_flags[i], 0.01)
+
+            t_ekf_step = _best(ekf_step, 1) / m * n
+            ekf_substeps = ekf.build.manifest["substeps"]["n_sub"]
+        ekf_ref = EKFEstimator(veh, settings, ekf_settings, "casadi")
+        t_ekf_cas = _best(lambda: (ekf_ref.reset(), ekf_ref.run_arrays(
+            meas[:m_cas_n(n)], ekf_flags[:m_cas_n(n)], dt[:m_cas_n(n)])), 1) / m_cas_n(n) * n
 
         ref = Estimator(veh, gains, settings, "casadi")
-        m_cas = min(n, 60_000)
+        m_cas = m_cas_n(n)
         t_cas = _best(lambda: (ref.reset(), ref.run_arrays(meas[:m_cas], flags[:m_cas],
                                                            dt[:m_cas])), 1) / m_cas * n
         fn = ref._step.function
@@ -147,15 +186,21 @@ def main() -> None:
                                        text=True, check=True).stdout.split()[0])
                   for _ in range(args.repeat))
 
+    def timing(t: float) -> dict:
+        return {"seconds": t, "samples_per_s": n / t, "us_per_step": 1e6 * t / n}
+
     for key, t in (("c_batch", t_batch), ("ctypes_per_step", t_step),
-                   ("casadi_mapaccum", t_cas), ("casadi_function_per_step", t_call),
-                   ("plain_c_loop", t_c)):
-        result[key] = {"seconds": t, "samples_per_s": n / t, "us_per_step": 1e6 * t / n}
+                   ("estimator_step", t_api), ("casadi_mapaccum", t_cas),
+                   ("casadi_function_per_step", t_call), ("plain_c_loop", t_c)):
+        result[key] = timing(t)
     result["ratio_batch_over_plain_c"] = t_batch / t_c
+    result["ekf"] = {"rk4_substeps": ekf_substeps, "codegen_and_compile_s": ekf_build_s,
+                     "c_batch": timing(t_ekf_batch), "ctypes_per_step": timing(t_ekf_step),
+                     "casadi_mapaccum": timing(t_ekf_cas)}
     result["targets"] = {
-        "batch_ge_1M_samples_per_s": n / t_batch >= 1e6,
-        "batch_within_1.5x_of_plain_c": t_batch / t_c <= 1.5,
-        "per_step_le_3_us": 1e6 * t_step / n <= 3.0,
+        "batch_ge_3M_samples_per_s": n / t_batch >= 3e6,
+        "batch_within_1.2x_of_plain_c": t_batch / t_c <= 1.2,
+        "per_step_le_2_us": 1e6 * t_step / n <= 2.0,
         "codegen_and_compile_le_10_s": result["codegen_and_compile_s"] <= 10.0,
     }
     print(json.dumps(result, indent=2))

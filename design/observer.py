@@ -15,10 +15,8 @@ with ``l1`` read as one of :data:`frictionlab.models.parameters.L1_FORMS`
 (EQUATIONS.md section 4): ``plain`` ``k1 h1x``; ``ratio`` ``k1 (h1x + fx/h1x)``;
 ``split`` ``k1 h1x + fx/h1x``; ``product`` ``k1 (h1x - fx h1x)``.
 
-Division guard: ``fx / h1x`` is evaluated as ``fx h1x / (h1x^2 + H1X_FLOOR^2)``.  It
-equals ``fx / h1x`` to a relative 1e-8 whenever ``|h1x| > 1e4 H1X_FLOOR`` (the
-nominal ``|h1x|`` is ~1.3e5 N/rad) and tends to 0 instead of 0/0 when both axles
-saturate (``h1x = fx = 0``).
+The gain itself (the readings of ``l1`` and the guard of ``fx / h1x``) is
+:func:`frictionlab.models.observer_gain.observer_gain_matrix`, shared with the runtime.
 """
 
 from __future__ import annotations
@@ -27,12 +25,15 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from frictionlab.errors import UserInputError
 from frictionlab.models.functions import slip_friction_plant_function, symbolic_parameters
-from frictionlab.models.parameters import L1_FORMS, ModelParameters
-
-H1X_FLOOR = 1.0
-"""Guard of the divisor ``dh1/dx`` [N/rad] in the ``ratio`` and ``split`` readings."""
+from frictionlab.models.observer_gain import (  # noqa: F401 - re-exported for the design API
+    H1X_FLOOR,
+    check_l1_form,
+    guarded_ratio,
+    l1_expression,
+    observer_gain_matrix,
+)
+from frictionlab.models.parameters import L1_FORMS, ModelParameters  # noqa: F401
 
 N_P = len(ModelParameters.names())
 """Length of the flat parameter vector ``p`` (order of ``ModelParameters.names()``)."""
@@ -44,39 +45,6 @@ UNCERTAINTY_NAMES = ("cp_scale", "mu_scale", "mass_scale")
 """Order of the uncertainty vector ``s`` of a plant member (see :func:`true_plant`)."""
 
 _P_INDEX = {n: i for i, n in enumerate(ModelParameters.names())}
-
-
-def check_l1_form(l1_form: str) -> str:
-    """Return ``l1_form`` or raise :class:`UserInputError` naming the known readings."""
-    if l1_form not in L1_FORMS:
-        raise UserInputError(f"unknown l1_form {l1_form!r}; expected one of {L1_FORMS}")
-    return l1_form
-
-
-def guarded_ratio(num, den, floor: float = H1X_FLOOR):
-    """``num / den`` guarded as ``num den / (den^2 + floor^2)`` (see module notes)."""
-    return num * den / (den**2 + floor**2)
-
-
-def l1_expression(l1_form: str, k1, h1x, fx):
-    """``l1`` of Eq. 16 in the reading ``l1_form`` [rad/(s N)].
-
-    Parameters
-    ----------
-    l1_form : str
-        One of :data:`L1_FORMS`.
-    k1 : gain factor [-]
-    h1x : ``dh1/dx`` at ``(x_hat, theta_hat)`` [N/rad]
-    fx : ``df/dx`` at ``(x_hat, theta_hat)`` [1/s]
-    """
-    check_l1_form(l1_form)
-    if l1_form == "plain":
-        return k1 * h1x
-    if l1_form == "ratio":
-        return k1 * (h1x + guarded_ratio(fx, h1x))
-    if l1_form == "split":
-        return k1 * h1x + guarded_ratio(fx, h1x)
-    return k1 * (h1x - fx * h1x)  # product
 
 
 @dataclass(frozen=True)
@@ -157,10 +125,8 @@ def build_observer(l1_form: str = "plain") -> ObserverFunctions:
     jac = ca.Function("aug_jacobians", [z, u, p], [A, C], ["z", "u", "p"], ["A", "C"])
 
     p1, k1, k2, k3, k4 = (g[i] for i in range(5))
-    h1x, h1t, h2x, h2t = C[0, 0], C[0, 1], C[1, 0], C[1, 1]
     fx = A[0, 0]
-    L = ca.blockcat([[l1_expression(l1_form, k1, h1x, fx), k2 * h2x],  # noqa: N806
-                     [k3 * h1t, k4 * h2t]])
+    L = observer_gain_matrix(l1_form, k1, k2, k3, k4, C, fx)  # noqa: N806
     gain = ca.Function("observer_gain", [z, u, p, g], [L], ["z_hat", "u", "p", "g"], ["L"])
     P = ca.diag(ca.vertcat(p1, 1))  # noqa: N806
     M = A - L @ C  # noqa: N806

@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from frictionlab.config import dump_dataclass, load_gains
 from frictionlab.design.observer import GAIN_NAMES, build_observer, check_l1_form
 from frictionlab.design.region import RegionEvaluator, q_positive_fraction
 from frictionlab.design.search import ProgressCallback, StartResult, random_starts, search_gains
 from frictionlab.design.settings import DesignSettings
 from frictionlab.design.simulate import settling_times
 from frictionlab.errors import UserInputError
+from frictionlab.io.yaml_files import dump_dataclass
 from frictionlab.models.functions import parameter_vector
 from frictionlab.models.parameters import L1_FORMS, ObserverGains, VehicleParameters
 
@@ -68,10 +68,9 @@ def check_settings(settings: DesignSettings) -> None:
         raise UserInputError("eps1_factor must be < eps2_factor")
 
 
-def paper_gains_vector(settings: DesignSettings) -> np.ndarray:
-    """``(p1, k1..k4)`` of the gains file ``settings.search.paper_gains`` (Eq. 22)."""
-    g = load_gains(settings.search.paper_gains)
-    return np.array([getattr(g, n) for n in GAIN_NAMES])
+def gains_vector(gains: ObserverGains) -> np.ndarray:
+    """``(p1, k1..k4)`` of a gain set (the order of :data:`GAIN_NAMES`)."""
+    return np.array([getattr(gains, n) for n in GAIN_NAMES], dtype=float)
 
 
 ACTIVATION_LEVEL = 0.5
@@ -121,7 +120,8 @@ def activation_box(levels: np.ndarray, frac: np.ndarray,
 
 
 def run_design(vehicle: VehicleParameters, settings: DesignSettings,
-               progress: ProgressCallback | None = None) -> DesignResult:
+               progress: ProgressCallback | None = None, *,
+               paper_gains: ObserverGains) -> DesignResult:
     """Design the observer gains of Eq. 16 for ``vehicle`` (Eq. 15).
 
     Parameters
@@ -130,6 +130,10 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
     settings : DesignSettings
     progress : callable, optional
         Receives a :class:`~frictionlab.design.search.SearchProgress` per iteration.
+    paper_gains : ObserverGains
+        The gains compared with and started from (``"paper"`` start): the file
+        ``settings.search.paper_gains`` (Eq. 22), loaded by the caller
+        (:func:`frictionlab.settings_files.load_paper_gains`).
 
     Returns
     -------
@@ -147,7 +151,7 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
     p = parameter_vector(vehicle)
     obs = build_observer(settings.l1_form)
     opt = RegionEvaluator.build(obs, vehicle, settings, settings.grid, settings.annulus, p)
-    paper = paper_gains_vector(settings)
+    paper = gains_vector(paper_gains)
     starts: dict[str, np.ndarray] = {}
     for name in settings.search.starts:
         starts[name] = paper if name == "paper" else UNIT_GAINS

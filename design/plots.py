@@ -6,10 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from frictionlab.design.observer import GAIN_NAMES, build_observer
-from frictionlab.design.pipeline import paper_gains_vector
-from frictionlab.design.region import RegionEvaluator
+from frictionlab.design.observer import build_observer
+from frictionlab.design.pipeline import gains_vector
+from frictionlab.design.region import RegionEvaluator, saturation_angle
 from frictionlab.design.settings import DesignSettings, GridSettings
+from frictionlab.io.figures import save_figure
 from frictionlab.models.functions import parameter_vector
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 
@@ -18,8 +19,8 @@ N_PLANE = 41
 
 
 def plot_fig7(vehicle: VehicleParameters, settings: DesignSettings, gains: ObserverGains,
-              out_dir: Path, vx: float = 20.0, mus: tuple[float, ...] = (1.0, 0.5)
-              ) -> list[Path]:
+              out_dir: Path, vx: float = 20.0, mus: tuple[float, ...] = (1.0, 0.5), *,
+              paper_gains: ObserverGains) -> list[Path]:
     """Write ``fig7_alpha_plane.png`` and ``fig7_force_yaw.png`` into ``out_dir``.
 
     (a) RS membership (Eq. 14, the reading of ``settings``) in the
@@ -39,8 +40,7 @@ def plot_fig7(vehicle: VehicleParameters, settings: DesignSettings, gains: Obser
     out_dir.mkdir(parents=True, exist_ok=True)
     p = parameter_vector(vehicle)
     obs = build_observer(gains.l1_form)
-    sets = {"designed": np.array([getattr(gains, n) for n in GAIN_NAMES]),
-            "paper Eq. 22": paper_gains_vector(settings)}
+    sets = {"designed": gains_vector(gains), "paper Eq. 22": gains_vector(paper_gains)}
     metrics = gains.metrics or {}
     box = (metrics.get("activation_alpha_bar_min"), metrics.get("activation_alpha_bar_max"))
     cmap = ListedColormap(["#2b2b3a", "#4a4a6a", "#8a7a3a", "#d8b020", "#ffe066"])
@@ -95,17 +95,13 @@ def plot_fig7(vehicle: VehicleParameters, settings: DesignSettings, gains: Obser
                      f"(reading: {settings.coordinates} errors, decay {settings.decay}, "
                      f"estimates {settings.estimate_range})", fontsize=11)
         path = out_dir / f"fig7_{kind}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
+        files.append(save_figure(fig, path, dpi=110))  # atomic; closes the figure
     return files
 
 
 def _at_mu(region: RegionEvaluator, vehicle: VehicleParameters, mu: float):
     """The points of ``region`` (one mu value) moved to friction ``mu`` (Eq. 23 axes)."""
     from dataclasses import replace
-
-    from frictionlab.design.region import saturation_angle
 
     pts = region.points
     cp, ll = vehicle.tire.cp, vehicle.tire.l

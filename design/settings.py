@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from frictionlab.errors import UserInputError
 from frictionlab.models.parameters import L1_FORMS
 from frictionlab.models.parameters import quantity as _num
 
@@ -220,7 +221,7 @@ class DesignSettings:
         for name in ("grid", "validation_grid", "annulus", "validation_annulus",
                      "uncertainty"):
             if getattr(self, name) is None:
-                raise ValueError(f"missing section '{name}'")
+                raise UserInputError(f"missing section '{name}'")
 
     def cross_field_problems(self) -> list[tuple[str, str]]:
         """Checks involving several fields, as ``(key, message)`` pairs."""

@@ -21,6 +21,7 @@ import numpy as np
 from frictionlab.design.observer import ObserverFunctions
 from frictionlab.errors import FrictionlabFailure, UserInputError
 from frictionlab.models.functions import symbolic_parameters
+from frictionlab.models.integration import rk4
 from frictionlab.models.vehicle import axle_lateral_forces, bicycle_dynamics, slip_angles
 
 
@@ -81,15 +82,7 @@ def rk4_step_function(rhs: ca.Function, dt: float, substeps: int = 1) -> ca.Func
     t, mu = ca.MX.sym("t"), ca.MX.sym("mu")
     steer, vx = ca.MX.sym("steer", 2), ca.MX.sym("vx")
     p, g = ca.MX.sym("p", rhs.size1_in(5)), ca.MX.sym("g", 5)
-    h = dt / substeps
-    x, tt = X, t
-    for _ in range(substeps):
-        k1 = rhs(x, tt, mu, steer, vx, p, g)
-        k2 = rhs(x + 0.5 * h * k1, tt + 0.5 * h, mu, steer, vx, p, g)
-        k3 = rhs(x + 0.5 * h * k2, tt + 0.5 * h, mu, steer, vx, p, g)
-        k4 = rhs(x + h * k3, tt + h, mu, steer, vx, p, g)
-        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        tt = tt + h
+    x = rk4(lambda z, c: rhs(z, t + c * dt, mu, steer, vx, p, g), X, dt, substeps, timed=True)
     return ca.Function("closed_loop_rk4", [X, t, mu, steer, vx, p, g], [x],
                        ["X", "t", "mu", "steer", "vx", "p", "g"], ["X_next"])
 

@@ -16,13 +16,11 @@ import sys
 from collections.abc import Sequence
 
 from frictionlab import __version__
-from frictionlab.config import ConfigError
 from frictionlab.errors import FrictionlabFailure, UserInputError
-from frictionlab.logs import LogError
 
 COMMANDS = ("simulate", "identify", "design", "codegen", "estimate", "evaluate", "inspect", "run")
 """Subcommand modules under :mod:`frictionlab.commands`, in help order.  A name whose
-module does not exist (yet) is skipped: a command appears when its issue lands."""
+module does not exist (yet) is skipped: a command appears once its module does."""
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -54,10 +52,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.handler(args) or EXIT_OK)
-    except (UserInputError, ConfigError, LogError) as exc:
+    except UserInputError as exc:  # config, log, arguments (frictionlab.errors)
         print(f"frictionlab {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except FrictionlabFailure as exc:
+    except FrictionlabFailure as exc:  # solver, integrator, compiler, a build's integrity
         print(f"frictionlab {args.command}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILURE
     except OSError as exc:  # unwritable output folder, full disk, missing file of a stage

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from frictionlab.errors import UserInputError
+from frictionlab.models.vehicle import slip_angles
+
 DELAY_TOLERANCE = 0.1
 """|mu_hat - mu| below which an estimate counts as tracking [-]."""
 
@@ -168,9 +171,9 @@ def evaluate(t, mu_hat, modes: Sequence[str], log: Mapping[str, np.ndarray], a: 
     """
     t = np.asarray(t, dtype=float)
     if "mu_ref" not in log:
-        raise ValueError("the log has no mu_ref column: nothing to evaluate against")
+        raise UserInputError("the log has no mu_ref column: nothing to evaluate against")
     if len(t) != len(log["t"]) or np.max(np.abs(t - np.asarray(log["t"]))) > 1e-6:
-        raise ValueError("the estimate and the log have different time bases")
+        raise UserInputError("the estimate and the log have different time bases")
     patches = evaluate_patches(t, mu_hat, log["mu_ref"])
     sse = float(np.mean([p.steady_state_error for p in patches])) if patches else float("nan")
     delays, untracked = penalised_delays(patches)
@@ -179,8 +182,9 @@ def evaluate(t, mu_hat, modes: Sequence[str], log: Mapping[str, np.ndarray], a: 
     valid = float(np.mean([m != "open_loop" for m in modes])) if modes else 0.0
     rmse = None
     if alpha_f_hat is not None and {"vy_ref", "vx", "r", "delta"} <= set(log):
-        vx = np.maximum(np.asarray(log["vx"]), 0.5)
-        ref = (np.asarray(log["vy_ref"]) + a * np.asarray(log["r"])) / vx - log["delta"]
+        ref = np.asarray(slip_angles(np.asarray(log["vy_ref"]), np.asarray(log["r"]),
+                                     np.asarray(log["vx"]), np.asarray(log["delta"]),
+                                     a, 0.0)[0]).ravel()
         moving = np.asarray(log["vx"]) > 3.0
         if moving.any():
             rmse = float(np.sqrt(np.mean((np.asarray(alpha_f_hat) - ref)[moving] ** 2)))

@@ -274,7 +274,6 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     FrictionlabFailure
         A stage failed (integrator, IPOPT, compiler).
     """
-    from frictionlab.commands.codegen import load_estimator_settings
     from frictionlab.design.pipeline import run_design
     from frictionlab.design.settings import DesignSettings
     from frictionlab.identification.api import identify
@@ -282,6 +281,7 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     from frictionlab.identification.settings import IdentificationSettings
     from frictionlab.runtime.api import METHODS, create_estimator
     from frictionlab.runtime.codegen import BuildInputs, ensure_build
+    from frictionlab.settings_files import load_estimator_settings, load_paper_gains
 
     for m in settings.methods:
         if m not in METHODS:
@@ -338,13 +338,15 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
 
     # 3. design gains for the identified vehicle
     with _stage(timings, report, "design") as st:
-        dres = run_design(identified, design_settings)
+        paper_gains = load_paper_gains(design_settings)
+        dres = run_design(identified, design_settings, paper_gains=paper_gains)
         gains = dres.gains
         save_yaml(gains, out / "design" / "gains.yaml", header="gains designed by this run")
         from frictionlab.design.plots import plot_fig7
 
         fig7 = [str(Path(p).relative_to(out)) for p in
-                plot_fig7(identified, design_settings, gains, out / "design")]
+                plot_fig7(identified, design_settings, gains, out / "design",
+                          paper_gains=paper_gains)]
         design = {"rs_fraction": dres.rs_fraction,
                   "rs_fraction_paper_gains": dres.rs_fraction_paper_gains,
                   "rs_fraction_unit_gains": dres.rs_fraction_unit_gains,

@@ -1,4 +1,8 @@
-"""Plots of logs (matplotlib, Agg backend; files written atomically)."""
+"""Plots of logs (matplotlib, Agg backend; files written atomically).
+
+:func:`save_figure` and :func:`is_frictionlab_png` live in :mod:`frictionlab.io.figures`
+(the base layer, for the stages' plots too) and are re-exported here.
+"""
 
 from __future__ import annotations
 
@@ -12,60 +16,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from frictionlab.io.figures import PNG_SOFTWARE, is_frictionlab_png, save_figure  # noqa: E402
 from frictionlab.models.parameters import GRAVITY, VehicleParameters  # noqa: E402
-from frictionlab.output_files import atomic_file  # noqa: E402
 
-PNG_SOFTWARE = "frictionlab"
-"""Start of the PNG ``Software`` text chunk of every PNG frictionlab writes
-(``frictionlab VERSION``): :func:`is_frictionlab_png` recognises its own plots by it."""
-
-
-def save_figure(fig: plt.Figure, path: str | os.PathLike[str], dpi: int = 110) -> Path:
-    """Save a figure through a temporary file and an atomic rename; closes the figure.
-
-    A PNG carries the text chunk ``Software: frictionlab VERSION`` (:data:`PNG_SOFTWARE`).
-    """
-    from frictionlab import __version__
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    meta = {"metadata": {"Software": f"{PNG_SOFTWARE} {__version__}"}} if fmt == "png" else {}
-    try:
-        with atomic_file(path, "wb") as fh:
-            fig.savefig(fh, dpi=dpi, format=fmt, **meta)
-    finally:
-        plt.close(fig)
-    return path
-
-
-def is_frictionlab_png(path: str | os.PathLike[str]) -> bool:
-    """True if ``path`` is a PNG written by :func:`save_figure` (its ``Software`` text
-    chunk, before the image data, starts with ``frictionlab``): the recogniser of
-    ``simulate --plot``. Other formats (PDF, SVG) are never recognised."""
-    import struct
-
-    try:
-        with open(path, "rb") as fh:
-            if fh.read(8) != b"\x89PNG\r\n\x1a\n":
-                return False
-            for _ in range(64):  # the text chunks come before IDAT
-                head = fh.read(8)
-                if len(head) < 8:
-                    return False
-                length, ctype = struct.unpack(">I4s", head)
-                if ctype in (b"IDAT", b"IEND") or length > 1 << 20:
-                    return False
-                data = fh.read(length)
-                fh.seek(4, os.SEEK_CUR)  # CRC
-                if ctype == b"tEXt":
-                    key, _, value = data.partition(b"\0")
-                    if key == b"Software" and value.startswith(PNG_SOFTWARE.encode() + b" "):
-                        return True
-    except OSError:
-        return False
-    return False
-
+__all__ = ["PNG_SOFTWARE", "is_frictionlab_png", "plot_log", "save_figure"]
 
 def plot_log(log: Mapping[str, np.ndarray], veh: VehicleParameters,
              path: str | os.PathLike[str], title: str = "") -> Path:

@@ -29,7 +29,8 @@ from frictionlab.identification.steering import (
 )
 from frictionlab.identification.tire import fit_tire, tire_data
 from frictionlab.identification.validation import validate_vehicle
-from frictionlab.logs import Log, check_time_base
+from frictionlab.io.record import Log
+from frictionlab.io.validation import check_time_base
 from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
 
 log = logging.getLogger(__name__)

@@ -23,7 +23,7 @@ from frictionlab.identification.preprocess import lowpass, sample_time, wheel_lo
 from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment, driven_wheels
 from frictionlab.identification.settings import IdentificationSettings
-from frictionlab.logs import Log
+from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.longitudinal import mu_from_stiffness
 from frictionlab.models.parameters import GRAVITY, VehicleParameters

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from frictionlab.errors import FrictionlabFailure
+from frictionlab.errors import FrictionlabFailure, UserInputError
 
 log = logging.getLogger(__name__)
 
@@ -120,7 +120,7 @@ class LeastSquaresProblem:
                  name: str = "lsq", jit: bool = False, expand: bool = True,
                  ipopt_options: dict | None = None):
         if hessian not in HESSIANS:
-            raise ValueError(f"hessian must be one of {HESSIANS}, got {hessian!r}")
+            raise UserInputError(f"hessian must be one of {HESSIANS}, got {hessian!r}")
         t0 = time.perf_counter()
         if expand:
             x, residual, g, p = _to_sx(x, residual, g, p)

@@ -13,7 +13,8 @@ import numpy as np
 from scipy.signal import butter, filtfilt, lfilter, savgol_filter
 
 from frictionlab.errors import UserInputError
-from frictionlab.logs import LogError
+from frictionlab.io.record import LogError
+from frictionlab.models.lateral_plant import wheel_loads as plant_wheel_loads
 from frictionlab.models.parameters import VehicleParameters
 
 DIVISOR_FLOOR = 1e-9
@@ -70,23 +71,14 @@ def wheel_geometry(veh: VehicleParameters) -> dict[str, tuple[float, float]]:
 
 def wheel_loads(veh: VehicleParameters, ax: np.ndarray, ay: np.ndarray,
                 load_transfer: bool) -> dict[str, np.ndarray]:
-    """Per-wheel normal loads [N]: static plus longitudinal and lateral transfer.
-
-    ``dFz_long = m ax h / (2 L)`` per wheel; lateral ``m ay h / w`` split between the axles
-    by the static load share (front ``b/L``); ``ay > 0`` loads the right wheels.
-    """
-    L = veh.wheelbase  # noqa: N806
-    f0, r0 = veh.Fz_front, veh.Fz_rear
-    if load_transfer:
-        m, h, w = veh.mass, veh.cg_height, veh.track
-        dlong = m * ax * h / (2.0 * L)
-        dlat_f = m * ay * h / w * (veh.b / L)
-        dlat_r = m * ay * h / w * (veh.a / L)
-    else:
-        dlong = dlat_f = dlat_r = np.zeros_like(ax)
-    loads = {"fl": f0 - dlong - 0.5 * dlat_f, "fr": f0 - dlong + 0.5 * dlat_f,
-             "rl": r0 + dlong - 0.5 * dlat_r, "rr": r0 + dlong + 0.5 * dlat_r}
-    return {k: np.maximum(v, 50.0) for k, v in loads.items()}
+    """Per-wheel normal loads [N] by wheel name: static plus longitudinal and lateral
+    transfer (:func:`frictionlab.models.lateral_plant.wheel_loads`, the estimators' rule,
+    with its floor of 10 % of the static load)."""
+    ax = np.asarray(ax, dtype=float)
+    ay = np.asarray(ay, dtype=float)
+    loads = plant_wheel_loads(veh, ax, ay, load_transfer)
+    return {k: np.asarray(v, dtype=float) + np.zeros_like(ax)
+            for k, v in zip(("fl", "fr", "rl", "rr"), loads, strict=True)}
 
 
 def wheel_kinematics(veh: VehicleParameters, vx: np.ndarray, vy: np.ndarray, r: np.ndarray,

@@ -14,9 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from frictionlab.config import save_yaml
 from frictionlab.identification.api import IdentificationResult
-from frictionlab.output_files import (
+from frictionlab.io.output_files import (
     refuse_foreign_file,
     sign_json,
     signed_json,
@@ -24,6 +23,7 @@ from frictionlab.output_files import (
     write_signed_text,
     write_text_atomic,
 )
+from frictionlab.io.yaml_files import save_yaml
 
 VEHICLE_KIND = "vehicle"
 """Signature kind of the identified vehicle YAML (:func:`write_outputs`)."""
@@ -143,7 +143,7 @@ def write_plots(res: IdentificationResult, rd: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from frictionlab.plots import save_figure
+    from frictionlab.io.figures import save_figure
 
     out = []
     for f in res.fits:

@@ -24,7 +24,7 @@ from frictionlab.identification.preprocess import (
     wheel_kinematics,
 )
 from frictionlab.identification.settings import IdentificationSettings
-from frictionlab.logs import Log
+from frictionlab.io.record import Log
 from frictionlab.models.parameters import VehicleParameters
 
 log = logging.getLogger(__name__)

@@ -41,9 +41,10 @@ from frictionlab.identification.preprocess import (
 from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment
 from frictionlab.identification.settings import IdentificationSettings
-from frictionlab.logs import Log
+from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.casadi_ops import smooth_sign
+from frictionlab.models.integration import rk4
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.steering import steering_acceleration
 
@@ -221,11 +222,8 @@ def _rk4_step(coulomb_width: float):
                                     tau_f=prm[3], coulomb_width=coulomb_width)
         return ca.vertcat(x[1], acc)
 
-    k1 = f(xk, u0)
-    k2 = f(xk + 0.5 * h * k1, um)
-    k3 = f(xk + 0.5 * h * k2, um)
-    k4 = f(xk + h * k3, u1)
-    xn = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    inputs = {0.0: u0, 0.5: um, 1.0: u1}  # the input at the stage's place in the interval
+    xn = rk4(lambda x, c: f(x, inputs[c]), xk, h, 1, timed=True)
     return ca.Function("steer_rk4", [xk, u0, um, u1, prm, h], [xn])
 
 

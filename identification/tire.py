@@ -39,7 +39,7 @@ from frictionlab.identification.preprocess import (
 from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment
 from frictionlab.identification.settings import IdentificationSettings
-from frictionlab.logs import Log
+from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.longitudinal import stiffness_from_mu
 from frictionlab.models.parameters import SteeringParameters, VehicleParameters

@@ -16,6 +16,7 @@ import numpy as np
 
 from frictionlab.identification.common import rms
 from frictionlab.models.brush import brush_pure_slip
+from frictionlab.models.integration import rk4
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.steering import steering_acceleration
 from frictionlab.models.vehicle import bicycle_dynamics, slip_angles
@@ -55,13 +56,7 @@ def simulate_vehicle(veh: VehicleParameters, mu: float, t: np.ndarray, vx: np.nd
     f = _rhs(veh, mu, coulomb_width)
     step_h = ca.SX.sym("h")
     xs, us = ca.SX.sym("x", 4), ca.SX.sym("u", 2)
-    z = xs
-    for _ in range(substeps):
-        k1 = f(z, us)[0]
-        k2 = f(z + 0.5 * step_h * k1, us)[0]
-        k3 = f(z + 0.5 * step_h * k2, us)[0]
-        k4 = f(z + step_h * k3, us)[0]
-        z = z + step_h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    z = rk4(lambda x: f(x, us)[0], xs, substeps * step_h, substeps)
     step = ca.Function("step", [xs, us, step_h], [z])
     n = len(t)
     dt = np.diff(t)

@@ -1,7 +1,9 @@
 """The estimator as users call it: ``Estimator.step`` and ``Estimator.run(log)``.
 
-Backends: ``c`` (default; the generated code in a shared library through
-:mod:`frictionlab.runtime.native`) and ``casadi`` (the same step Function
+One runner for every step (:mod:`frictionlab.runtime.step`): the integrated estimator
+(methods ``integrated``, ``lateral``, ``longitudinal``) and the EKF baseline (method
+``ekf``).  Backends: ``c`` (default; the generated code of the step in a shared library
+through :mod:`frictionlab.runtime.native`) and ``casadi`` (the same step Function
 evaluated by CasADi -- the reference the C backend is tested against).
 """
 
@@ -19,24 +21,14 @@ import numpy as np
 from frictionlab.errors import UserInputError
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build
-from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES, build_step
+from frictionlab.runtime.ekf import EKFSettings
+from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.native import NativeEstimator
 from frictionlab.runtime.settings import EstimatorSettings
-from frictionlab.runtime.stability import choose_substeps
+from frictionlab.runtime.step import METHODS, StepInputs, StepSpec, step_kind
 
 log = logging.getLogger(__name__)
-
-METHODS = {
-    "integrated": ("enable_lateral", "enable_aligning_peak", "enable_long_small_slip",
-                   "enable_long_large_slip"),
-    "lateral": ("enable_lateral", "enable_aligning_peak"),
-    "longitudinal": ("enable_long_small_slip", "enable_long_large_slip"),
-    "ekf": ("enable_lateral",),
-}
-"""Estimator variants: which of the Table 3 estimators may be selected.  ``ekf`` is a
-different step function (:mod:`frictionlab.runtime.ekf`; ``enable_lateral`` allows its
-measurement update): build it with :func:`create_estimator` or ``EKFEstimator``."""
 
 LATERAL_COLUMNS = ("t", "vx", "ax", "ay", "r", "delta", "tau_s", "tau_m")
 WHEEL_COLUMNS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
@@ -165,81 +157,141 @@ def sample_intervals(t: np.ndarray, nominal: float) -> np.ndarray:
 
 
 class Estimator:
-    """The integrated estimator (Table 3, Fig. 13) for one vehicle and gain set.
+    """Any estimator step (:class:`~frictionlab.runtime.step.StepSpec`) on either backend.
 
     Parameters
     ----------
-    vehicle, gains, settings : the configs (their content hash keys the build)
-    backend : ``"c"`` or ``"casadi"``
+    vehicle, gains, settings : the configs (their content hash keys the build; the EKF
+        uses no ``gains``, they may be None there)
+    backend : ``"c"`` (the generated step in a shared library) or ``"casadi"``
     build_dir : build folder for the C backend (default: the cache, keyed by the hash)
-    method : ``integrated``, ``lateral`` or ``longitudinal`` (:data:`METHODS`)
+    method : ``integrated``, ``lateral``, ``longitudinal`` (the integrated step with the
+        flags of :data:`METHODS`) or ``ekf`` (the EKF step)
+    ekf_settings : the EKF's noise settings (``ekf`` only; default: the packaged
+        ``estimator/ekf.yaml``); they enter the build key of the EKF
+
+    The C backend builds nothing in Python when a matching build exists: the step
+    Function is built only by the ``casadi`` backend or when a C build is needed. See
+    :meth:`from_step` to run a step built elsewhere.
     """
 
-    def __init__(self, vehicle: VehicleParameters, gains: ObserverGains,
+    def __init__(self, vehicle: VehicleParameters, gains: ObserverGains | None,
                  settings: EstimatorSettings, backend: str = "c",
-                 build_dir: str | Path | None = None, method: str = "integrated"):
+                 build_dir: str | Path | None = None, method: str = "integrated",
+                 ekf_settings: EKFSettings | None = None, *, step: StepSpec | None = None):
         if backend not in ("c", "casadi"):
             raise UserInputError(f"unknown backend {backend!r}; expected 'c' or 'casadi'")
-        if method not in METHODS:
-            raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
-        if method == "ekf":
-            raise UserInputError("the ekf method is a different step function: use "
-                                 "create_estimator(..., method='ekf') or EKFEstimator")
-        self.backend, self.method, self.settings = backend, method, settings
-        self._inputs = BuildInputs(vehicle, gains, settings)
+        kind = step_kind(method)
+        if step is not None:
+            if step.kind != kind:
+                raise UserInputError(f"method {method!r} runs the {kind} step, not the "
+                                     f"{step.kind} step")
+            inputs = step.inputs
+        else:
+            inputs = StepInputs(vehicle, gains, settings, kind, ekf_settings)
+        self.backend, self.method, self.kind = backend, method, kind
+        self.settings = inputs.settings
+        self.ekf_settings = inputs.ekf
+        self._inputs = BuildInputs.of(inputs)
         self.build: BuildInfo | None = None
         self._native: NativeEstimator | None = None
+        self._batch: dict[int, ca.Function] = {}
         if backend == "c":
-            self.build = ensure_build(self._inputs, Path(build_dir) if build_dir else None)
+            self.build = ensure_build(self._inputs, Path(build_dir) if build_dir else None,
+                                      step=step)
             # the key does not depend on the compiler: a prebuilt library loads without one
             self._native = NativeEstimator(self.build.folder, self._inputs.key())
             self.memory_names = tuple(self.build.manifest["layout"]["memory"])
-            self._mem = self._native.initial_memory()
+            self._initial = self._native.initial_memory()
         else:
-            choice = choose_substeps(vehicle, gains, settings)
-            self._step = build_step(vehicle, gains, settings, choice.n_sub)
+            self._step = step if step is not None else self._inputs.build_step()
             self.memory_names = self._step.memory
-            self._mem = self._step.initial_memory.copy()
-            self._batch: dict[int, ca.Function] = {}
+            self._initial = np.array(self._step.initial_memory, dtype=float)
+        self._initial.setflags(write=False)
+        self._mem = self._initial.copy()
+
+    @classmethod
+    def from_step(cls, step: StepSpec, backend: str = "casadi",
+                  build_dir: str | Path | None = None, method: str | None = None) -> Estimator:
+        """Run an already built step (``method``: default ``integrated`` or ``ekf`` by the
+        step's kind); the C backend generates C from this very Function if it builds."""
+        i = step.inputs
+        return cls(i.vehicle, i.gains, i.settings, backend, build_dir,
+                   method or step.kind, i.ekf, step=step)
 
     # -- state -------------------------------------------------------------------
     @property
     def memory(self) -> np.ndarray:
-        """A copy of the estimator memory."""
+        """A copy of the estimator memory (names: ``memory_names``)."""
         return self._mem.copy()
 
     def reset(self) -> None:
         """Forget everything (back to the memory before the first sample)."""
-        self._mem = (self._native.initial_memory() if self._native is not None
-                     else self._step.initial_memory.copy())
+        self._mem = self._initial.copy()
 
     # -- evaluation ----------------------------------------------------------------
     def step(self, meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
-        """One sample: ``meas`` in the order of :data:`MEAS_NAMES`; returns
-        ``(mu_hat, alpha_f_hat, mode, mu_lower, rejected)``."""
+        """One sample: ``meas`` in the order of :data:`MEAS_NAMES`, ``dt`` [s]; returns
+        ``(mu_hat, alpha_f_hat, mode, mu_lower, rejected)`` (a new array).
+
+        ``flags`` (:data:`FLAG_NAMES`) default to the method's with wheel speeds and
+        without a logged ``delta_dot``.
+        """
         if flags is None:
-            flags = method_flags(self.method, True, False)
+            flags = self._default_flags()
         if self._native is not None:
             return self._native.step(self._mem, meas, flags, dt).copy()
         mem, out = self._step.function(self._mem, meas, flags, dt)
         self._mem = np.asarray(mem).ravel()
         return np.asarray(out).ravel()
 
-    def run_arrays(self, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray) -> np.ndarray:
-        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) -> (n, n_out)."""
+    def _default_flags(self) -> np.ndarray:
+        flags = getattr(self, "_flags_default", None)
+        if flags is None:
+            flags = self._flags_default = method_flags(self.method, True, False)
+        return flags
+
+    def run_arrays(self, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray,
+                   return_memory: bool = False):
+        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) [s].
+
+        Returns
+        -------
+        out : ndarray (n, n_out)
+        memory : ndarray (n, n_mem), only with ``return_memory`` (the memory after each
+            sample; on the C backend this runs the samples one call each)
+        """
         if self._native is not None:
-            return self._native.run(self._mem, meas, flags, dt)
+            if not return_memory:
+                return self._native.run(self._mem, meas, flags, dt)
+            return self._native_with_memory(meas, flags, dt)
         n = len(dt)
-        outs = []
+        outs, mems = [], []
         for i0 in range(0, n, CHUNK):
             i1 = min(n, i0 + CHUNK)
             m = i1 - i0
             if m not in self._batch:
                 self._batch[m] = self._step.function.mapaccum(m)
-            mem, out = self._batch[m](self._mem, meas[i0:i1].T, flags[i0:i1].T, dt[i0:i1])
-            self._mem = np.asarray(mem)[:, -1].ravel()
+            mem, out = self._batch[m](self._mem, np.asarray(meas[i0:i1]).T,
+                                      np.asarray(flags[i0:i1]).T, np.asarray(dt[i0:i1]))
+            mem = np.asarray(mem)
+            self._mem = mem[:, -1].ravel()
             outs.append(np.asarray(out).T)
-        return np.vstack(outs) if outs else np.zeros((0, len(OUT_NAMES)))
+            if return_memory:
+                mems.append(mem.T)
+        out = np.vstack(outs) if outs else np.zeros((0, len(OUT_NAMES)))
+        if return_memory:
+            return out, (np.vstack(mems) if mems else np.zeros((0, len(self.memory_names))))
+        return out
+
+    def _native_with_memory(self, meas, flags, dt):
+        n = len(dt)
+        out = np.empty((n, len(OUT_NAMES)))
+        mems = np.empty((n, len(self.memory_names)))
+        for i in range(n):
+            out[i] = self._native.step(self._mem, meas[i], flags[i], dt[i])
+            mems[i] = self._mem
+        return out, mems
 
     def run(self, log: Mapping[str, np.ndarray], quality=None) -> EstimateResult:
         """Estimate over a whole log (canonical columns) from the current memory.
@@ -272,26 +324,58 @@ class Estimator:
         self.close()
 
 
+class EKFEstimator(Estimator):
+    """The EKF baseline (:mod:`frictionlab.runtime.ekf`): an :class:`Estimator` with
+    ``method="ekf"`` and the covariance helper.
+
+    Parameters
+    ----------
+    vehicle : vehicle parameters
+    settings : the integrated estimator's settings (filters, guards, clamps, rate)
+    ekf : noise covariances (default: the packaged ``estimator/ekf.yaml``)
+    backend : ``"casadi"`` (default) or ``"c"``
+    build_dir : build folder of the C backend (default: the cache)
+
+    Examples
+    --------
+    >>> with EKFEstimator(load_vehicle("jaguar_s_type"),
+    ...                   load_estimator_settings(None)) as est:   # doctest: +SKIP
+    ...     result = est.run(read_log("d.csv"))
+    """
+
+    def __init__(self, vehicle: VehicleParameters, settings: EstimatorSettings,
+                 ekf: EKFSettings | None = None, backend: str = "casadi",
+                 build_dir: str | Path | None = None):
+        super().__init__(vehicle, None, settings, backend, build_dir, "ekf", ekf)
+
+    @property
+    def ekf(self) -> EKFSettings:
+        """The EKF's noise settings in use."""
+        return self.ekf_settings
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The present covariance ``P`` (2 x 2) of ``(alpha_f [rad], mu [-])``."""
+        i = self.memory_names.index("P_aa")
+        return self._mem[i:i + 4].reshape(2, 2).copy()
+
+
 def create_estimator(vehicle: VehicleParameters, gains: ObserverGains,
                      settings: EstimatorSettings, backend: str = "c",
                      build_dir: str | Path | None = None, method: str = "integrated",
                      ekf_settings=None):
-    """An :class:`Estimator`, or for ``method="ekf"`` an
-    :class:`~frictionlab.runtime.ekf.EKFEstimator` (same ``run``/``step``/``close``).
+    """An :class:`Estimator` for ``method``; for ``method="ekf"`` an :class:`EKFEstimator`
+    (the same runner, with :attr:`EKFEstimator.covariance`).
 
     Parameters
     ----------
     vehicle, gains, settings, backend, build_dir, method : as for :class:`Estimator`
-        (the EKF ignores ``gains`` and ``build_dir`` and has only the ``casadi``
-        backend: ``backend="c"`` falls back to it with a warning)
+        (the EKF ignores ``gains``; its C build has its own key, so give it its own
+        ``build_dir`` -- a folder holding the integrated build would be rebuilt)
     ekf_settings : EKFSettings, optional
         EKF noise covariances (default: the packaged ``estimator/ekf.yaml``).
     """
-    if method != "ekf":
-        return Estimator(vehicle, gains, settings, backend, build_dir, method)
-    from frictionlab.runtime.ekf import EKFEstimator
-
-    if backend == "c":
-        warnings.warn("the ekf method has no C build: using the casadi backend", stacklevel=2)
-        backend = "casadi"
-    return EKFEstimator(vehicle, settings, ekf_settings, backend=backend)
+    if step_kind(method) == "ekf":
+        return EKFEstimator(vehicle, settings, ekf_settings, backend=backend,
+                            build_dir=build_dir)
+    return Estimator(vehicle, gains, settings, backend, build_dir, method)

@@ -3,14 +3,16 @@
 Three separate steps, each callable on its own:
 
 * :func:`generate` writes ``<prefix>_step.c/.h`` (CasADi code generation of the
-  step Function) and ``<prefix>_batch.c`` (a small C loop over samples plus a
+  step Function of any :class:`~frictionlab.runtime.step.StepSpec`: the integrated
+  estimator or the EKF) and ``<prefix>_batch.c`` (a small C loop over samples plus a
   one-sample wrapper and the memory initialiser) into a folder;
 * :func:`build` compiles them into a shared library with the system C compiler;
 * :func:`ensure_build` reuses a published build whose manifest matches the inputs
-  (content hash of vehicle, gains, estimator settings, versions, compiler flags,
-  platform -- not the compiler, so reuse needs none) and otherwise generates and
-  builds into a temporary folder, published once complete: renamed into place if the
-  folder is missing, else its files moved into the existing folder, manifest last.
+  (the kind of step, content hash of vehicle, gains or EKF settings, estimator
+  settings, versions, compiler flags, platform -- not the compiler, so reuse needs
+  none) and otherwise generates and builds into a temporary folder, published once
+  complete: renamed into place if the folder is missing, else its files moved into
+  the existing folder, manifest last.
 
 Folder policy (docs/deploy.md): a build folder carries the marker
 :data:`frictionlab.output_files.MARKER`.  A missing or empty folder is built; a folder
@@ -35,16 +37,13 @@ import platform
 import shutil
 import subprocess
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
-import numpy as np
 
 from frictionlab.errors import FrictionlabFailure
-from frictionlab.models.parameters import ObserverGains, VehicleParameters
-from frictionlab.output_files import (
+from frictionlab.io.output_files import (
     MARKER,
     OutputFolderError,
     clean_stale_temps,
@@ -53,11 +52,11 @@ from frictionlab.output_files import (
     write_marker,
     write_text_atomic,
 )
-from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES, build_step
+from frictionlab.io.version import __version__
+from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.native import LibraryMismatchError, check_manifest, library_modified
-from frictionlab.runtime.settings import EstimatorSettings
-from frictionlab.runtime.stability import choose_substeps
+from frictionlab.runtime.step import StepInputs, StepSpec, content_hash  # noqa: F401 - re-export
 
 log = logging.getLogger(__name__)
 
@@ -72,37 +71,17 @@ CASADI_REAL = "double"
 
 
 def _version() -> str:
-    from frictionlab import __version__
-
     return __version__
 
 
-def _plain(obj: Any) -> Any:
-    if hasattr(obj, "__dataclass_fields__"):  # not asdict: it deep-copies mapping proxies
-        return {k: _plain(getattr(obj, k)) for k in obj.__dataclass_fields__}
-    if isinstance(obj, dict) or hasattr(obj, "items"):
-        return {str(k): _plain(v) for k, v in dict(obj).items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    return obj
-
-
-def content_hash(obj: Any) -> str:
-    """sha256 of the canonical JSON of a config record (independent of its file)."""
-    text = json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), default=repr)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 def code_fingerprint() -> str:
-    """sha256 of the Python sources the generated C is made from (models, runtime,
-    design observer): a code change invalidates cached builds even at the same version."""
-    import frictionlab.design.observer as observer_module
+    """sha256 of the Python sources the generated C is made from (models, runtime): a
+    code change invalidates cached builds even at the same version."""
     import frictionlab.models as models_pkg
     import frictionlab.runtime as runtime_pkg
 
     files = sorted(Path(models_pkg.__file__).parent.glob("*.py"))
     files += sorted(Path(runtime_pkg.__file__).parent.glob("*.py"))
-    files.append(Path(observer_module.__file__))
     digest = hashlib.sha256()
     for f in files:
         digest.update(f.name.encode())
@@ -139,26 +118,30 @@ def _compiler_version(cc: str) -> str:
 
 
 @dataclass(frozen=True)
-class BuildInputs:
-    """Everything a build depends on, and its key."""
+class BuildInputs(StepInputs):
+    """Everything a build depends on, and its key.
 
-    vehicle: VehicleParameters
-    gains: ObserverGains
-    settings: EstimatorSettings
+    The fields of :class:`~frictionlab.runtime.step.StepInputs`: ``vehicle``, ``gains``,
+    ``settings``, ``kind`` (``"integrated"``, the default, or ``"ekf"``) and ``ekf``
+    (the EKF's noise settings; they enter the key of an ``ekf`` build).
+    """
 
-    def hashes(self) -> dict[str, str]:
-        """sha256 of each input."""
-        return {"vehicle": content_hash(self.vehicle), "gains": content_hash(self.gains),
-                "estimator": content_hash(self.settings)}
+    @classmethod
+    def of(cls, inputs: StepInputs) -> BuildInputs:
+        """The build inputs of a step's inputs (the same fields)."""
+        if isinstance(inputs, cls):
+            return inputs
+        return cls(**{f.name: getattr(inputs, f.name) for f in fields(StepInputs)})
 
     def key(self, compiler: str | None = None) -> str:
-        """Build key: inputs, versions, model code, flags, types, platform.
+        """Build key: kind of step, inputs, versions, model code, flags, types, platform.
 
         Not the compiler (``compiler`` is accepted and ignored, for old callers): a
         prebuilt library is reused on a machine without a compiler, and ``CC=gcc``
         reuses a ``cc`` build. The compiler is recorded in the manifest as information.
         """
-        text = json.dumps({"inputs": self.hashes(), "frictionlab": _version(),
+        text = json.dumps({"kind": self.kind, "inputs": self.hashes(),
+                           "frictionlab": _version(),
                            "code": code_fingerprint(), "casadi": ca.__version__,
                            "cflags": list(CFLAGS), "format": MANIFEST_FORMAT,
                            "types": [CASADI_INT, CASADI_REAL], "platform": _platform()},
@@ -166,11 +149,12 @@ class BuildInputs:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _batch_source(prefix: str, fn: ca.Function, init: np.ndarray) -> str:
-    n_mem, n_meas, n_flags, n_out = (len(init), len(MEAS_NAMES), len(FLAG_NAMES),
-                                     len(OUT_NAMES))
-    init_c = ", ".join(repr(float(v)) for v in init)
-    return f"""/* Generated by frictionlab {_version()}: batch loop around {prefix}_step. */
+def _batch_source(prefix: str, spec: StepSpec) -> str:
+    n_mem, n_meas, n_flags, n_out = (len(spec.initial_memory), len(spec.measurements),
+                                     len(spec.flags), len(spec.outputs))
+    init_c = ", ".join(repr(float(v)) for v in spec.initial_memory)
+    return f"""/* Generated by frictionlab {_version()}: batch loop around {prefix}_step
+   ({_KIND_TEXT[spec.kind]}). */
 #include "{prefix}_step.h"
 
 #define N_MEM {n_mem}
@@ -207,6 +191,12 @@ int {prefix}_step1(const double* mem, const double* meas, const double* flags, d
   return rc;
 }}
 
+/* {prefix}_step1 with its arguments in one array p = {{mem, meas, flags, &dt, mem_next,
+   out}}: for bindings whose cost grows with the argument count (Python ctypes). */
+int {prefix}_step1p(double* const* p) {{
+  return {prefix}_step1(p[0], p[1], p[2], *p[3], p[4], p[5]);
+}}
+
 /* n samples; meas is n x N_MEAS and flags n x N_FLAGS (row-major), dt has n entries,
    out is n x N_OUT; mem is updated in place. Returns 0 on success. */
 int {prefix}_run(long long n, const double* meas, const double* flags, const double* dt,
@@ -232,8 +222,11 @@ int {prefix}_run(long long n, const double* meas, const double* flags, const dou
 """
 
 
-def _header_source(prefix: str) -> str:
-    return f"""/* Generated by frictionlab {_version()}: public API of the integrated estimator. */
+_KIND_TEXT = {"integrated": "the integrated estimator", "ekf": "the EKF baseline"}
+
+
+def _header_source(prefix: str, kind: str = "integrated") -> str:
+    return f"""/* Generated by frictionlab {_version()}: public API of {_KIND_TEXT[kind]}. */
 #ifndef {prefix.upper()}_H
 #define {prefix.upper()}_H
 #ifdef __cplusplus
@@ -245,6 +238,7 @@ int {prefix}_step1(const double* mem, const double* meas, const double* flags, d
                    double* mem_next, double* out);
 int {prefix}_run(long long n, const double* meas, const double* flags, const double* dt,
                  double* mem, double* out);
+int {prefix}_step1p(double* const* p);
 #ifdef __cplusplus
 }}
 #endif
@@ -262,14 +256,21 @@ class GeneratedSource:
     memory: tuple[str, ...]
     initial_memory: tuple[float, ...]
     substeps: dict
+    kind: str = "integrated"
 
 
-def generate(inputs: BuildInputs, folder: Path, prefix: str = PREFIX) -> GeneratedSource:
-    """Write the C sources of the estimator into ``folder``."""
+def generate(inputs: StepInputs, folder: Path, prefix: str = PREFIX,
+             step: StepSpec | None = None) -> GeneratedSource:
+    """Write the C sources of a step into ``folder``.
+
+    ``step``: the step built from ``inputs`` if the caller has it (else it is built here).
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    choice = choose_substeps(inputs.vehicle, inputs.gains, inputs.settings)
-    step = build_step(inputs.vehicle, inputs.gains, inputs.settings, choice.n_sub)
+    if step is None:
+        step = inputs.build_step()
+    elif step.kind != inputs.kind:
+        raise ValueError(f"a {step.kind} step for {inputs.kind} inputs")
     fn = step.function
     named = ca.Function(f"{prefix}_step", fn.sx_in(), fn.call(fn.sx_in()),
                         fn.name_in(), fn.name_out())
@@ -277,11 +278,11 @@ def generate(inputs: BuildInputs, folder: Path, prefix: str = PREFIX) -> Generat
                                              "casadi_real": CASADI_REAL})
     cg.add(named)
     cg.generate(str(folder) + os.sep)
-    (folder / f"{prefix}_batch.c").write_text(_batch_source(prefix, named, step.initial_memory))
-    (folder / f"{prefix}.h").write_text(_header_source(prefix))
+    (folder / f"{prefix}_batch.c").write_text(_batch_source(prefix, step))
+    (folder / f"{prefix}.h").write_text(_header_source(prefix, step.kind))
     return GeneratedSource(folder, (f"{prefix}_step.c", f"{prefix}_batch.c"), f"{prefix}.h",
                            step.memory, tuple(float(v) for v in step.initial_memory),
-                           asdict(choice))
+                           dict(step.substeps), step.kind)
 
 
 def library_name(prefix: str = PREFIX) -> str:
@@ -313,6 +314,7 @@ def _manifest(inputs: BuildInputs, src: GeneratedSource, lib: Path, cc: str,
     prefix = src.sources[0].removesuffix("_step.c")
     return {
         "format": MANIFEST_FORMAT,
+        "kind": inputs.kind,
         "build_key": inputs.key(),
         "inputs_sha256": inputs.hashes(),
         "frictionlab_version": _version(),
@@ -324,7 +326,7 @@ def _manifest(inputs: BuildInputs, src: GeneratedSource, lib: Path, cc: str,
         "library": {"file": lib.name, "sha256": _sha256_file(lib)},
         "sources": list(src.sources) + [src.header, f"{prefix}_step.h"],
         "functions": {name: f"{prefix}_{name}" for name in ("step", "step1", "run", "init",
-                                                           "dims")},
+                                                           "dims", "step1p")},
         "layout": {"memory": list(src.memory), "measurements": list(MEAS_NAMES),
                    "flags": list(FLAG_NAMES), "outputs": list(OUT_NAMES),
                    "modes": list(MODES)},
@@ -427,6 +429,9 @@ def _differences(manifest: dict, inputs: BuildInputs | None) -> str:
     """What differs between a manifest and the present inputs, in words."""
     if inputs is None:
         return "other inputs"
+    kind = manifest.get("kind", "integrated")
+    if kind != inputs.kind:
+        return f"{_KIND_TEXT.get(kind, repr(kind))}, not {_KIND_TEXT[inputs.kind]}"
     diff = []
     old = manifest.get("inputs_sha256")
     old = old if isinstance(old, dict) else {}
@@ -621,10 +626,14 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "frictionlab" / "estimators"
 
 
-def ensure_build(inputs: BuildInputs, folder: Path | None = None) -> BuildInfo:
+def ensure_build(inputs: StepInputs, folder: Path | None = None,
+                 step: StepSpec | None = None) -> BuildInfo:
     """Reuse the build in ``folder`` if its manifest matches, else generate and build it.
 
-    Without ``folder`` the build goes to :func:`default_cache_dir` under its key.
+    ``inputs`` say which step (integrated estimator or EKF) of which configs;
+    ``step`` is that step if the caller has built it already (else it is built only
+    when a build is needed). Without ``folder`` the build goes to
+    :func:`default_cache_dir` under its key.
     Reuse calls no compiler. Everything is built in a temporary sibling folder
     (``.<name>.frictionlab-tmp-<hex>``, removed on any exit) and published only once
     the library and manifest exist: a missing ``folder`` by renaming the temporary
@@ -634,6 +643,7 @@ def ensure_build(inputs: BuildInputs, folder: Path | None = None) -> BuildInfo:
     before it is complete, and files the tool did not write stay where they are. See
     the module notes for which folders are refused (:func:`inspect_build`).
     """
+    inputs = BuildInputs.of(inputs)
     key = inputs.key()
     if folder is None:
         folder = default_cache_dir() / key[:16]
@@ -656,7 +666,7 @@ def ensure_build(inputs: BuildInputs, folder: Path | None = None) -> BuildInfo:
     tmp = make_temp_dir(folder)
     try:  # tmp only ever holds files of this build: removed whole on any exit
         t0 = time.perf_counter()
-        src = generate(inputs, tmp)
+        src = generate(inputs, tmp) if step is None else generate(inputs, tmp, step=step)
         t1 = time.perf_counter()
         lib = build(src)
         t2 = time.perf_counter()

@@ -1,4 +1,4 @@
-"""An extended Kalman filter on the augmented slip-angle/friction model (issue 6 baseline).
+"""An extended Kalman filter on the augmented slip-angle/friction model (the baseline).
 
 ``ekf_step(mem, meas, flags, dt) -> (mem_next, out)`` is ONE CasADi Function with the
 input and output layout of the integrated step (:data:`MEAS_NAMES`, :data:`FLAG_NAMES`,
@@ -54,39 +54,34 @@ EKF uses no aligning-moment bound (it would no longer be a plain EKF).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
+from importlib import resources
 
 import casadi as ca
 import numpy as np
 
 from frictionlab.errors import UserInputError
-from frictionlab.models.brush import slip_angle_at_saturation
+from frictionlab.io.yaml_files import load_dataclass
 from frictionlab.models.casadi_ops import clip
+from frictionlab.models.filters import FILTER_NAMES, FilterBank, filtered_aligning_moment
+from frictionlab.models.integration import rk4
+from frictionlab.models.lateral_plant import WheelInputs, lateral_model, wheel_loads
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.parameters import quantity as _num
-from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
+from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES
 from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
-from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
-from frictionlab.runtime.preprocess import (
-    FILTER_NAMES,
-    FilterBank,
-    aligning_moment_sensor,
-    clipped_inputs,
-    wheel_inputs,
-)
+from frictionlab.runtime.preprocess import clipped_inputs, filter_bank, wheel_inputs
 from frictionlab.runtime.settings import EstimatorSettings
-from frictionlab.runtime.stability import substep_count
+from frictionlab.runtime.stability import operating_grid, substep_count
 
 RK4_GAP_LIMIT = 2.5
 """``|lambda| dt_sub`` beyond which an interval counts as a gap (restart) instead of being
 integrated: RK4's stability boundary is 2.78 on the real axis and about 2.6 in the
 direction of the filter's complex poles (damping 0.7)."""
 
-__all__ = ["EKFEstimator", "EKFSettings", "EKFStep", "build_ekf_step", "ekf_substeps",
-           "load_ekf_settings", "memory_names"]
+__all__ = ["EKFSettings", "EKFStep", "build_ekf_step", "default_ekf_settings",
+           "ekf_substeps", "memory_names"]
 
 
 
@@ -115,11 +110,13 @@ class EKFSettings:
     p_mu_max: float = _num("-", "cap of the mu variance", ge=1e-12, le=10.0)
 
 
-def load_ekf_settings(path: str | None = None) -> EKFSettings:
-    """Load an EKF file (path or packaged name; default ``estimator/ekf``)."""
-    from frictionlab.config import load_dataclass, resolve_config
+def default_ekf_settings() -> EKFSettings:
+    """The EKF's defaults, the packaged ``configs/estimator/ekf.yaml``.
 
-    return load_dataclass(resolve_config(path or "ekf", "estimator"), EKFSettings)
+    Another file, by path or packaged name: :func:`frictionlab.settings_files.load_ekf_settings`.
+    """
+    return load_dataclass(resources.files("frictionlab.configs") / "estimator" / "ekf.yaml",
+                          EKFSettings)
 
 
 def memory_names() -> tuple[str, ...]:
@@ -142,6 +139,8 @@ class EKFStep:
         one is a gap and restarts the filters [s]
     model : ``ekf_model(alpha_f, mu, filt, meas, flags, dt) -> (alpha_next, filt_next,
         Phi, h, H)``, the pieces the step is made of (for derivative tests)
+    lambda_max : the fastest continuous pole the sub-steps are chosen for [1/s]
+        (:func:`ekf_substeps`; recorded in a C build's manifest)
     """
 
     function: ca.Function
@@ -150,6 +149,7 @@ class EKFStep:
     n_sub: int
     dt_max: float
     model: ca.Function
+    lambda_max: float = float("nan")
 
 
 def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
@@ -177,15 +177,7 @@ def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
     loads = wheel_loads(veh, 0.0, 0.0, False)
     f, _ = lateral_model(x, th, vx, r, 0.0, 0.0, WheelInputs((0.0,) * 4, loads), veh)
     fn = ca.Function("dfdx", [x, th, vx, r], [ca.jacobian(f, x)])
-    pts = []
-    for mu in np.linspace(max(settings.mu_min, 0.1), settings.mu_max, n_mu):
-        sl_f = float(slip_angle_at_saturation(mu, veh.Fz_front, veh.tire.cp, veh.tire.l))
-        sl_r = float(slip_angle_at_saturation(mu, veh.Fz_rear, veh.tire.cp, veh.tire.l))
-        for af in np.linspace(-0.95, 0.95, n_alpha) * sl_f:
-            for ar in np.linspace(-0.95, 0.95, n_alpha) * sl_r:
-                for v in (settings.min_speed, *speeds):
-                    pts.append((af, mu, v, (af - ar) * v / veh.wheelbase))
-    P = np.asarray(pts).T  # noqa: N806
+    P = operating_grid(veh, settings, (settings.min_speed, *speeds), n_alpha, n_mu)  # noqa: N806
     lam_model = float(np.max(np.abs(np.asarray(fn.map(P.shape[1])(*[P[i:i + 1]
                                                                      for i in range(4)])))))
     wn = 2.0 * math.pi * settings.filter_bandwidth
@@ -227,7 +219,7 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     names = memory_names()
     idx = {n: i for i, n in enumerate(names)}
     nf = len(FILTER_NAMES)
-    bank = FilterBank.from_settings(cfg)
+    bank = filter_bank(cfg)
 
     # ---- the model pieces, as one Function of symbolic (alpha, mu, filters) --------
     a_s, mu_s, dt_s = ca.SX.sym("alpha_f"), ca.SX.sym("mu"), ca.SX.sym("dt")
@@ -245,21 +237,14 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
                                  sig["delta_dot"], wheels, veh)
         return ca.vertcat(f_val, bank.rhs(xf, m_))
 
-    s = ca.vertcat(a_s, xf_s)
-    h = dt_s / n_sub
-    for _ in range(n_sub):
-        k1 = rhs(s)
-        k2 = rhs(s + 0.5 * h * k1)
-        k3 = rhs(s + 0.5 * h * k2)
-        k4 = rhs(s + h * k3)
-        s = s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    s = rk4(rhs, ca.vertcat(a_s, xf_s), dt_s, n_sub)
     z_s = ca.vertcat(a_s, mu_s)
     phi = ca.jacobian(ca.vertcat(s[0], mu_s), z_s)                 # discretised Eq. 36
     sig_s = bank.signals(xf_s, m_, has_dd)
     _, h_s = lateral_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
                            sig_s["delta_dot"], wheels, veh)
     H_s = ca.jacobian(h_s, z_s)  # noqa: N806
-    y_s = ca.vertcat(veh.mass * sig_s["ay"], aligning_moment_sensor(veh, sig_s))
+    y_s = ca.vertcat(veh.mass * sig_s["ay"], filtered_aligning_moment(veh.steering, sig_s))
     model = ca.Function("ekf_model", [a_s, mu_s, xf_s, meas_s, flags_s, dt_s],
                         [s[0], s[1:], phi, h_s, H_s, y_s],
                         ["alpha_f", "mu", "filt", "meas", "flags", "dt"],
@@ -333,125 +318,4 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     init[idx["P_aa"]] = ekf.p0_alpha
     init[idx["P_mm"]] = ekf.p0_mu
     init[idx["mode"]] = OPEN_LOOP
-    return EKFStep(fn, names + gate_memory_names(), init, n_sub, dt_max, model)
-
-
-class EKFEstimator:
-    """The EKF baseline behind the :class:`frictionlab.runtime.api.Estimator` interface.
-
-    Parameters
-    ----------
-    vehicle : vehicle parameters
-    settings : the integrated estimator's settings (filters, guards, clamps, rate)
-    ekf : noise covariances (default: the packaged ``estimator/ekf.yaml``)
-    backend : ``"casadi"`` (the EKF has no C build yet)
-    build_dir : unused (accepted for interface compatibility)
-
-    Examples
-    --------
-    >>> with EKFEstimator(load_vehicle("jaguar_s_type"),
-    ...                   load_estimator_settings(None)) as est:   # doctest: +SKIP
-    ...     result = est.run(read_log("d.csv"))
-    """
-
-    method = "ekf"
-
-    def __init__(self, vehicle: VehicleParameters, settings: EstimatorSettings,
-                 ekf: EKFSettings | None = None, backend: str = "casadi",
-                 build_dir: str | Path | None = None):
-        if backend != "casadi":
-            raise UserInputError(f"the ekf method has only the 'casadi' backend, got "
-                                 f"{backend!r}")
-        self.backend, self.settings = backend, settings
-        self.ekf = ekf if ekf is not None else load_ekf_settings(None)
-        self.build = None
-        self._step = build_ekf_step(vehicle, settings, self.ekf)
-        self.memory_names = self._step.memory
-        self._mem = self._step.initial_memory.copy()
-        self._batch: dict[int, ca.Function] = {}
-
-    @property
-    def memory(self) -> np.ndarray:
-        """A copy of the EKF memory (:func:`memory_names`)."""
-        return self._mem.copy()
-
-    @property
-    def covariance(self) -> np.ndarray:
-        """The present covariance ``P`` (2 x 2) of ``(alpha_f [rad], mu [-])``."""
-        i = self.memory_names.index("P_aa")
-        return self._mem[i:i + 4].reshape(2, 2).copy()
-
-    def reset(self) -> None:
-        """Forget everything (back to the memory before the first sample)."""
-        self._mem = self._step.initial_memory.copy()
-
-    def step(self, meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
-        """One sample: ``meas`` in the order of :data:`MEAS_NAMES`, ``dt`` [s]; returns
-        ``(mu_hat, alpha_f_hat [rad], mode, mu_lower)``."""
-        from frictionlab.runtime.api import method_flags
-
-        if flags is None:
-            flags = method_flags("ekf", True, False)
-        mem, out = self._step.function(self._mem, meas, flags, dt)
-        self._mem = np.asarray(mem).ravel()
-        return np.asarray(out).ravel()
-
-    def run_arrays(self, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray,
-                   return_memory: bool = False):
-        """Many samples: ``meas`` (n, n_meas), ``flags`` (n, n_flags), ``dt`` (n,) [s].
-
-        Returns
-        -------
-        out : ndarray (n, n_out)
-        memory : ndarray (n, n_mem), only with ``return_memory`` (memory after each sample)
-        """
-        from frictionlab.runtime.api import CHUNK
-
-        n = len(dt)
-        outs, mems = [], []
-        for i0 in range(0, n, CHUNK):
-            i1 = min(n, i0 + CHUNK)
-            m = i1 - i0
-            if m not in self._batch:
-                self._batch[m] = self._step.function.mapaccum(m)
-            mem, out = self._batch[m](self._mem, np.asarray(meas[i0:i1]).T,
-                                      np.asarray(flags[i0:i1]).T, np.asarray(dt[i0:i1]))
-            mem = np.asarray(mem)
-            self._mem = mem[:, -1].ravel()
-            outs.append(np.asarray(out).T)
-            mems.append(mem.T)
-        out = np.vstack(outs) if outs else np.zeros((0, len(OUT_NAMES)))
-        if return_memory:
-            return out, (np.vstack(mems) if mems else np.zeros((0, len(self.memory_names))))
-        return out
-
-    def run(self, log: Mapping[str, np.ndarray], quality=None):
-        """Estimate over a whole log (canonical columns) from the current memory.
-
-        Parameters
-        ----------
-        log : Mapping[str, ndarray]
-            Canonical columns (SI units).
-        quality : object with bool arrays ``hold`` and ``reset``, optional
-            Per-sample flags, as for :meth:`frictionlab.runtime.api.Estimator.run`:
-            ``hold`` sets the ``hold`` flag (non-finite values there are replaced by
-            the last finite one, else 0); ``reset`` sets the ``reset`` flag and the
-            nominal interval for that sample.
-
-        Returns
-        -------
-        frictionlab.runtime.api.EstimateResult
-        """
-        from frictionlab.runtime.api import estimate_result, run_inputs
-
-        t, meas, flags, dt = run_inputs(log, quality, "ekf", self.settings.rate)
-        return estimate_result(t, self.run_arrays(meas, flags, dt))
-
-    def close(self) -> None:
-        """Nothing to release (the casadi backend holds no native handle)."""
-
-    def __enter__(self) -> EKFEstimator:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+    return EKFStep(fn, names + gate_memory_names(), init, n_sub, dt_max, model, lam)

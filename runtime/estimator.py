@@ -33,14 +33,19 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from frictionlab.design.observer import l1_expression
-from frictionlab.models.brush import brush_theta, mu_from_peak_aligning_moment
-from frictionlab.models.casadi_ops import clip, safe_speed, smooth_sign
+from frictionlab.models.brush import (
+    brush_combined_slip,
+    brush_theta,
+    mu_from_peak_aligning_moment,
+)
+from frictionlab.models.casadi_ops import clip, safe_speed
+from frictionlab.models.filters import FILTER_NAMES, filtered_aligning_moment
+from frictionlab.models.integration import rk4
+from frictionlab.models.lateral_plant import lateral_model
 from frictionlab.models.longitudinal import large_slip_regression, small_slip_regression
+from frictionlab.models.observer_gain import observer_gain_matrix
 from frictionlab.models.parameters import ModelParameters, ObserverGains, VehicleParameters
-from frictionlab.models.steering import COULOMB_WIDTH
 from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
-from frictionlab.runtime.lateral_model import lateral_model
 from frictionlab.runtime.layout import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import (
     ALIGNING_PEAK,
@@ -49,11 +54,10 @@ from frictionlab.runtime.modes import (
     LONG_SMALL_SLIP,
     OPEN_LOOP,
 )
-from frictionlab.runtime.preprocess import clipped_inputs, wheel_inputs
+from frictionlab.runtime.preprocess import clipped_inputs, filter_bank, wheel_inputs
 from frictionlab.runtime.settings import EstimatorSettings
 
-_CONT = ("alpha_f", "mu", "d1", "d2", "e1", "e2", "t1", "t2", "r1", "r2", "y1", "y2",
-         "tau_lp", "kappa_lp")
+_CONT = ("alpha_f", "mu", *FILTER_NAMES, "tau_lp", "kappa_lp")
 """Continuous memory (integrated by RK4)."""
 
 
@@ -84,11 +88,6 @@ class StepFunction:
     n_sub: int
 
 
-def _svf(x1, x2, u, wn, zeta):
-    """State-variable filter: ``x1'' = wn^2 (u - x1) - 2 zeta wn x1'``; returns derivatives."""
-    return x2, wn**2 * (u - x1) - 2.0 * zeta * wn * x2
-
-
 def _stiffness_secants(veh: VehicleParameters, kappa_bar):
     """Secant ``Fx/kappa`` of each map node at the slip ``kappa_bar`` [N] (brush, Eq. 34).
 
@@ -101,9 +100,7 @@ def _stiffness_secants(veh: VehicleParameters, kappa_bar):
     fz = veh.Fz_rear if veh.drive == "rear" else veh.Fz_front
     k = ca.fmax(kappa_bar, 1e-4)
     for p in veh.longitudinal.stiffness_map:
-        sx = k / (1.0 + k)
-        u = ca.fmin(p.K * sx / (3.0 * p.mu * fz), 1.0)
-        fx = p.mu * fz * (1.0 - (1.0 - u) ** 3)
+        fx = brush_combined_slip(k, 0.0, p.mu, fz, veh.tire.cp, veh.tire.l, p.K)[0]
         secants.append(fx / k)
     return mus, secants
 
@@ -143,7 +140,6 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     K_ref = max(smap_K)  # noqa: N806 - normalises the RLS parameter to order one
 
     vx, ax, ay, r, delta = m_["vx"], m_["ax"], m_["ay"], m_["r"], m_["delta"]
-    tau_drv = m_["tau_s"] + m_["tau_m"]
     dt_c = clip(dt, 1e-5, 1.0)
     first = ca.logic_or(M["initialized"] < 0.5, f_["reset"])
     valid = ca.logic_and(vx > cfg.min_speed, ca.logic_not(f_["hold"]))
@@ -158,9 +154,8 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     f_sym, h_sym = lateral_model(x_s, th_s, vx, r_s, d_s, dd_s, wheels, veh)
     hz = ca.jacobian(h_sym, ca.vertcat(x_s, th_s))
     fx = ca.jacobian(f_sym, x_s)
-    l1 = l1_expression(gains.l1_form, gains.k1, hz[0, 0], fx)
-    L = ca.vertcat(ca.horzcat(l1, gains.k2 * hz[1, 0]),  # noqa: N806
-                   ca.horzcat(gains.k3 * hz[0, 1], gains.k4 * hz[1, 1]))
+    L = observer_gain_matrix(gains.l1_form, gains.k1, gains.k2, gains.k3, gains.k4,  # noqa: N806
+                             hz, fx)
     # The gains are evaluated once per sample at the estimate of the previous sample
     # (held over the RK4 stages): the Jacobians dominate the cost of the step.
     model = ca.Function("model", [x_s, th_s, d_s, r_s, dd_s, meas, flags], [f_sym, h_sym])
@@ -207,32 +202,27 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
     is_mode = {k: ca.fabs(mode - k) < 0.5 for k in range(5)}
 
     # ---- continuous part: observer + filters, RK4 ------------------------------
-    wn = 2.0 * math.pi * cfg.filter_bandwidth
-    zeta = cfg.filter_damping
+    bank = filter_bank(cfg)
     w_tau = 2.0 * math.pi * cfg.moment_filter
     w_kap = 2.0 * math.pi * cfg.slip_filter
-    st = veh.steering
     gate_lat = ca.if_else(ca.logic_and(is_mode[LATERAL], valid), 1.0, 0.0)
     gate_run = ca.if_else(valid, 1.0, 0.0)
     gate_slip = 1.0 if cfg.slip_correction_outside_lateral else 0.0
     has_dd = f_["has_delta_dot"]
 
+    n_filt = len(FILTER_NAMES)
+
     def rhs(z):
-        a_f, mu_z, d1, d2, e1, e2, t1, t2, r1, r2, y1, y2, tau_lp, kappa_lp = ca.vertsplit(z)
-        dd_f = ca.if_else(has_dd, e1, d2)          # filtered delta_dot
-        d1_dot, d2_dot = _svf(d1, d2, delta, wn, zeta)
-        e1_dot, e2_dot = _svf(e1, e2, m_["delta_dot"], wn, zeta)
-        ddd_f = ca.if_else(has_dd, e2, d2_dot)     # filtered delta_ddot
-        t1_dot, t2_dot = _svf(t1, t2, tau_drv, wn, zeta)
-        # r and ay pass the same filter, so that the model (driven by the filtered
-        # delta, delta_dot, r) and both measurements share one delay.
-        r1_dot, r2_dot = _svf(r1, r2, r, wn, zeta)
-        y1_dot, y2_dot = _svf(y1, y2, ay, wn, zeta)
-        tau_sensor = (st.J_eff * ddd_f + st.b_eff * dd_f + st.k * d1 - t1
-                      + st.coulomb_friction * smooth_sign(dd_f, COULOMB_WIDTH))
+        a_f, mu_z = z[0], z[1]
+        xf = z[2:2 + n_filt]
+        tau_lp, kappa_lp = z[2 + n_filt], z[3 + n_filt]
+        # r and ay pass the same filter as delta, so that the model (driven by the
+        # filtered delta, delta_dot, r) and both measurements share one delay.
+        sig = bank.signals(xf, m_, has_dd)
+        tau_sensor = filtered_aligning_moment(veh.steering, sig)
         mu_c = clip(mu_z, cfg.mu_min, cfg.mu_max)
-        f_val, h_val = model(a_f, mu_c, d1, r1, dd_f, meas, flags)
-        innov = ca.vertcat(veh.mass * y1, tau_sensor) - h_val
+        f_val, h_val = model(a_f, mu_c, sig["delta"], sig["r"], sig["delta_dot"], meas, flags)
+        innov = ca.vertcat(veh.mass * sig["ay"], tau_sensor) - h_val
         corr = ca.mtimes(L_gain, innov) * gate_lat
         # outside the lateral mode mu is held; the slip angle is either open loop
         # (Eq. 37) or kept consistent with the measured lateral force (l1 e1 only)
@@ -241,26 +231,18 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
         mu_dot = corr[1]
         tau_lp_dot = w_tau * (tau_sensor - tau_lp) * gate_run
         kap_dot = w_kap * (kappa_driven - kappa_lp) * gate_run
-        return ca.vertcat(a_dot, mu_dot, d1_dot, d2_dot, e1_dot, e2_dot, t1_dot, t2_dot,
-                          r1_dot, r2_dot, y1_dot, y2_dot, tau_lp_dot, kap_dot)
+        return ca.vertcat(a_dot, mu_dot, bank.rhs(xf, m_), tau_lp_dot, kap_dot)
 
     z0_regular = ca.vertcat(*[M[n] for n in _CONT])
-    z0_first = ca.vertcat(0.0, cfg.mu_init, delta, 0.0, m_["delta_dot"], 0.0, tau_drv, 0.0,
-                          r, 0.0, ay, 0.0, 0.0, kappa_driven)
-    z0_reset = ca.vertcat(0.0, mu_prev, delta, 0.0, m_["delta_dot"], 0.0,
-                          tau_drv, 0.0, r, 0.0, ay, 0.0, 0.0, kappa_driven)
+    bank0 = bank.initial(m_)
+    z0_first = ca.vertcat(0.0, cfg.mu_init, bank0, 0.0, kappa_driven)
+    z0_reset = ca.vertcat(0.0, mu_prev, bank0, 0.0, kappa_driven)
     z = ca.if_else(M["initialized"] < 0.5, z0_first,
                    ca.if_else(f_["reset"], z0_reset, z0_regular))
     dd_start = ca.if_else(has_dd, z[4], z[3])
     L_gain = gain(z[0], clip(z[1], cfg.mu_min, cfg.mu_max), z[2], z[8], dd_start,  # noqa: N806
                   meas, flags)
-    h = dt_c / n_sub
-    for _ in range(n_sub):
-        k1 = rhs(z)
-        k2 = rhs(z + 0.5 * h * k1)
-        k3 = rhs(z + 0.5 * h * k2)
-        k4 = rhs(z + h * k3)
-        z = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    z = rk4(rhs, z, dt_c, n_sub)
     zc = dict(zip(_CONT, ca.vertsplit(z), strict=True))
     alpha_new = clip(zc["alpha_f"], -1.0, 1.0)
     mu_obs = clip(zc["mu"], cfg.mu_min, cfg.mu_max)

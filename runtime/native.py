@@ -5,7 +5,14 @@ manifest matches the configs in use (content hash), that the library file is the
 one the manifest names (sha256) and lies inside the build folder, and that the
 dimensions the library reports equal the manifest's layout.  Every symbol is bound
 once with its argtypes/restype; arrays are made C-contiguous float64 of checked
-shape before a pointer is taken, and kept alive for the duration of the call.
+shape before a pointer is taken, and kept alive for the duration of the call.  It
+loads a build of any step (the integrated estimator or the EKF: ``manifest["kind"]``),
+since both have the same C API.
+
+The per-sample call (:meth:`NativeEstimator.step`) is bound once: ``meas``, ``flags``
+and ``dt`` are copied into buffers owned by the object, and ``<prefix>_step1p`` gets a
+single pointer to a prebuilt array of the six argument pointers, so ctypes converts
+one argument per call instead of six (docs/deploy.md, "The per-sample call").
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ def library_modified(lib: Path, manifest_path: Path) -> LibraryModifiedError:
 
 _FUNCTIONS = ("dims", "init", "step1", "run")
 _LAYOUT = ("memory", "measurements", "flags", "outputs")
+_F64 = np.dtype(np.float64)
 
 
 def _malformed(path: Path, problem: str) -> LibraryMismatchError:
@@ -107,6 +115,10 @@ def read_manifest_file(path: Path) -> dict:
     return check_manifest(data, Path(path))
 
 
+def _closed(*_args):
+    raise FrictionlabFailure("the estimator library was closed")
+
+
 def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_DOUBLE_P)
 
@@ -159,15 +171,33 @@ class NativeEstimator:
             raise LibraryMismatchError(f"{lib_path}: library dimensions {list(dims)} differ "
                                        f"from the manifest {expected}")
         self.n_mem, self.n_meas, self.n_flags, self.n_out = (int(d) for d in dims)
-        # Per-sample calls copy into buffers whose pointers are converted once: the
-        # pointer conversions, not the copies, dominate a ctypes call's overhead.
+        self.kind = str(manifest.get("kind", "integrated"))
+        # Per-sample calls copy into buffers owned here, whose addresses sit in one
+        # prebuilt argument array {mem, meas, flags, &dt, mem_next, out}: ctypes then
+        # converts a single pointer per call (about 0.17 us) instead of six (0.45-0.6
+        # us), and numpy's .ctypes (about 1 us per array) is never called per sample.
         self._out1 = np.zeros(self.n_out)
         self._meas1 = np.zeros(self.n_meas)
         self._flags1 = np.zeros(self.n_flags)
-        self._p_out1, self._p_meas1, self._p_flags1 = (self._out1.ctypes.data,
-                                                       self._meas1.ctypes.data,
-                                                       self._flags1.ctypes.data)
-        self._mem_ptr: tuple[int, int, np.ndarray] | None = None
+        self._shape_meas, self._shape_flags = (self.n_meas,), (self.n_flags,)
+        self._dt1 = ctypes.c_double(0.0)
+        self._args = (ctypes.c_void_p * 6)(None, self._meas1.ctypes.data,
+                                           self._flags1.ctypes.data,
+                                           ctypes.addressof(self._dt1), None,
+                                           self._out1.ctypes.data)
+        self._p_args = ctypes.addressof(self._args)
+        self._mem1: np.ndarray | None = None  # the memory array whose address is in _args
+        self.step = self._bound_step()
+        if isinstance(fns.get("step1p"), str):
+            self._call1 = self._bind(fns["step1p"], ctypes.c_int, [ctypes.c_void_p])
+        else:  # a build without the one-argument entry: step1 with the same buffers
+            args = self._args
+            step1 = self._step1
+
+            def call1(_p, args=args, step1=step1):
+                return step1(args[0], args[1], args[2], self._dt1.value, args[4], args[5])
+
+            self._call1 = call1
 
     def _bind(self, name: str, restype, argtypes):
         try:
@@ -193,29 +223,65 @@ class NativeEstimator:
         self._init(_ptr(mem))
         return mem
 
+    def _bind_memory(self, mem: np.ndarray) -> None:
+        """Put the address of ``mem`` (checked) into the per-sample argument array."""
+        if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64
+                and mem.flags.c_contiguous and mem.flags.writeable
+                and mem.shape == (self.n_mem,)):
+            raise UserInputError(
+                f"mem: need a writeable C-contiguous float64 array of shape ({self.n_mem},)")
+        self._args[0] = self._args[4] = mem.ctypes.data
+        self._mem1 = mem  # kept alive: its address is in _args
+
+    @staticmethod
+    def _vector(name: str, a, n: int) -> np.ndarray:
+        a = np.asarray(a)
+        if a.shape != (n,):
+            raise UserInputError(f"{name}: shape {a.shape}, expected ({n},)")
+        if a.dtype.kind not in "biuf":  # no complex, text or objects: never cast silently
+            raise UserInputError(f"{name}: dtype {a.dtype} is not real numeric")
+        return a
+
     def step(self, mem: np.ndarray, meas: np.ndarray, flags: np.ndarray, dt: float) -> np.ndarray:
-        """One sample: updates ``mem`` in place, returns the output vector (a view, copy it)."""
-        cached = self._mem_ptr
-        if cached is None or cached[2] is not mem:
-            if not (isinstance(mem, np.ndarray) and mem.dtype == np.float64
-                    and mem.flags.c_contiguous and mem.shape == (self.n_mem,)):
-                raise UserInputError(
-                    f"mem: need a C-contiguous float64 array of shape ({self.n_mem},)")
-            cached = self._mem_ptr = (mem.ctypes.data, mem.ctypes.data, mem)
-        for name, a, n in (("meas", meas, self.n_meas), ("flags", flags, self.n_flags)):
-            if not isinstance(a, np.ndarray):
-                a = np.asarray(a)
-            if a.shape != (n,):
-                raise UserInputError(f"{name}: shape {a.shape}, expected ({n},)")
-            if a.dtype.kind not in "biuf":  # no complex, text or objects: never cast silently
-                raise UserInputError(f"{name}: dtype {a.dtype} is not real numeric")
-        self._meas1[:] = meas
-        self._flags1[:] = flags
-        p_mem = cached[1]
-        if self._step1(p_mem, self._p_meas1, self._p_flags1, float(dt), p_mem,
-                       self._p_out1) != 0:
-            raise FrictionlabFailure("the estimator step returned an error")
-        return self._out1
+        """One sample: updates ``mem`` in place, returns the output vector (a view, copy it).
+
+        ``mem`` must be a writeable C-contiguous float64 array of ``n_mem`` entries;
+        ``meas`` and ``flags`` any real arrays of ``n_meas`` and ``n_flags`` entries
+        (float64 ndarrays take the fast path).  Each instance replaces this method by
+        the same code with its buffers bound as closure variables (:meth:`_bound_step`).
+        """
+        return self._bound_step()(mem, meas, flags, dt)
+
+    def _bound_step(self):
+        """:meth:`step` with every buffer and function looked up once (closure variables
+        are read faster than attributes: about 0.1 us of a 1.8 us call)."""
+        meas1, flags1, dt1, out1 = self._meas1, self._flags1, self._dt1, self._out1
+        shape_meas, shape_flags, n_meas, n_flags = (self._shape_meas, self._shape_flags,
+                                                    self.n_meas, self.n_flags)
+        p_args, vector, ndarray, f64 = self._p_args, self._vector, np.ndarray, _F64
+        this = self
+
+        def step(mem, meas, flags, dt):
+            if mem is not this._mem1:
+                this._bind_memory(mem)
+            if type(meas) is ndarray and meas.dtype is f64 and meas.shape == shape_meas:
+                meas1[...] = meas
+            else:
+                meas1[...] = vector("meas", meas, n_meas)
+            if type(flags) is ndarray and flags.dtype is f64 and flags.shape == shape_flags:
+                flags1[...] = flags
+            else:
+                flags1[...] = vector("flags", flags, n_flags)
+            try:
+                dt1.value = dt
+            except TypeError:
+                raise UserInputError(f"dt: {dt!r} is not a number") from None
+            if this._call1(p_args) != 0:
+                raise FrictionlabFailure("the estimator step returned an error")
+            return out1
+
+        step.__doc__ = NativeEstimator.step.__doc__
+        return step
 
     def run(self, mem: np.ndarray, meas: np.ndarray, flags: np.ndarray,
             dt: np.ndarray) -> np.ndarray:
@@ -236,9 +302,10 @@ class NativeEstimator:
         return out
 
     def close(self) -> None:
-        """Release the library handle (the object is unusable afterwards)."""
+        """Release the library handle (the object is unusable afterwards: calls raise)."""
         lib, self._lib = getattr(self, "_lib", None), None
         if lib is not None:
+            self._call1 = self._run = self._init = _closed
             import _ctypes
 
             try:

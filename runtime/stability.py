@@ -22,11 +22,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from frictionlab.design.observer import l1_expression
 from frictionlab.errors import UserInputError
 from frictionlab.models.brush import slip_angle_at_saturation
+from frictionlab.models.lateral_plant import WheelInputs, lateral_model, wheel_loads
+from frictionlab.models.observer_gain import observer_gain_matrix
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
-from frictionlab.runtime.lateral_model import WheelInputs, lateral_model, wheel_loads
 from frictionlab.runtime.settings import EstimatorSettings
 
 MAX_SUBSTEPS = 64
@@ -109,6 +109,24 @@ class SubStepChoice:
     grid_points: int
 
 
+def operating_grid(veh: VehicleParameters, settings: EstimatorSettings, speeds,
+                   n_alpha: int = 15, n_mu: int = 8) -> np.ndarray:
+    """Operating points ``(alpha_f, mu, vx, r)`` (4, n) where the estimators' poles are
+    evaluated: ``n_mu`` frictions over ``[max(mu_min, 0.1), mu_max]``, front and rear
+    slip angles over 95 % of their saturation angles (Eq. 23) in ``n_alpha`` steps each,
+    every speed [m/s], and the yaw rate that makes the two slip angles consistent
+    (Eq. 3 with ``delta = 0``)."""
+    pts = []
+    for mu in np.linspace(max(settings.mu_min, 0.1), settings.mu_max, n_mu):
+        sl_f = float(slip_angle_at_saturation(mu, veh.Fz_front, veh.tire.cp, veh.tire.l))
+        sl_r = float(slip_angle_at_saturation(mu, veh.Fz_rear, veh.tire.cp, veh.tire.l))
+        for af in np.linspace(-0.95, 0.95, n_alpha) * sl_f:
+            for ar in np.linspace(-0.95, 0.95, n_alpha) * sl_r:
+                for v in speeds:
+                    pts.append((af, mu, v, (af - ar) * v / veh.wheelbase))
+    return np.asarray(pts).T
+
+
 def observer_poles(veh: VehicleParameters, gains: ObserverGains, settings: EstimatorSettings,
                    n_alpha: int = 15, n_mu: int = 8, speeds=(5.0, 10.0, 20.0, 40.0)) -> np.ndarray:
     """|eigenvalues| of ``A - L C`` (Eq. 9) on a grid of operating points [1/s]."""
@@ -119,20 +137,11 @@ def observer_poles(veh: VehicleParameters, gains: ObserverGains, settings: Estim
     C = ca.jacobian(h, z)  # noqa: N806
     A = ca.vertcat(ca.jacobian(f, z), ca.DM.zeros(1, 2))  # noqa: N806
     fx = ca.jacobian(f, x)
-    L = ca.vertcat(ca.horzcat(l1_expression(gains.l1_form, gains.k1, C[0, 0], fx),  # noqa: N806
-                              gains.k2 * C[1, 0]),
-                   ca.horzcat(gains.k3 * C[0, 1], gains.k4 * C[1, 1]))
+    L = observer_gain_matrix(gains.l1_form, gains.k1, gains.k2, gains.k3, gains.k4,  # noqa: N806
+                             C, fx)
     M = A - ca.mtimes(L, C)  # noqa: N806
     fn = ca.Function("closed_loop", [x, th, vx, r], [ca.reshape(M, 4, 1)])
-    pts = []
-    for mu in np.linspace(max(settings.mu_min, 0.1), settings.mu_max, n_mu):
-        sl_f = float(slip_angle_at_saturation(mu, veh.Fz_front, veh.tire.cp, veh.tire.l))
-        sl_r = float(slip_angle_at_saturation(mu, veh.Fz_rear, veh.tire.cp, veh.tire.l))
-        for af in np.linspace(-0.95, 0.95, n_alpha) * sl_f:
-            for ar in np.linspace(-0.95, 0.95, n_alpha) * sl_r:
-                for v in speeds:
-                    pts.append((af, mu, v, (af - ar) * v / veh.wheelbase))
-    P = np.asarray(pts).T  # noqa: N806
+    P = operating_grid(veh, settings, speeds, n_alpha, n_mu)  # noqa: N806
     m = np.asarray(fn.map(P.shape[1])(P[0:1], P[1:2], P[2:3], P[3:4]))
     mats = m.T.reshape(-1, 2, 2, order="F")
     return np.abs(np.linalg.eigvals(mats)).ravel()

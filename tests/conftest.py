@@ -1,10 +1,13 @@
-"""Shared fixtures: packaged configs and cached simulations (each scenario simulated once)."""
+"""Shared fixtures: packaged configs, cached simulations (each scenario simulated once)
+and the one C build of the default estimator that the whole test run shares."""
 
 from __future__ import annotations
 
 from functools import cache
+from pathlib import Path
 
 import pytest
+from runtime_support import build_dir
 
 from frictionlab.config import load_vehicle
 from frictionlab.simulator.api import load_simulator_settings, simulate
@@ -29,3 +32,16 @@ def simulated():
         return _simulated(vehicle, scenario, load_transfer)
 
     return get
+
+
+@pytest.fixture(scope="session")
+def estimator_lib(tmp_path_factory) -> Path:
+    """The build folder of the default estimator, compiled once per test run.
+
+    ``jaguar_s_type`` with the ``designed_jaguar_s_type`` gains and the default
+    estimator settings (:func:`runtime_support.inputs`). Shared by every test that only
+    loads or runs it: treat it as read-only. A test that tampers with a build, rebuilds
+    it or builds for other configs copies it first (``shutil.copytree``) or makes its own
+    with :func:`runtime_support.build_dir`.
+    """
+    return build_dir(str(tmp_path_factory.getbasetemp() / "estimator-lib"))

@@ -1,4 +1,8 @@
-"""Shared helpers of the runtime tests (one C build per session)."""
+"""Shared helpers of the runtime tests: the default build inputs and cached builds.
+
+The default build itself is the session fixture ``estimator_lib`` (``conftest.py``);
+:func:`build_dir` is for the few tests that need a build of their own.
+"""
 
 from __future__ import annotations
 
@@ -14,10 +18,12 @@ GAINS = "designed_jaguar_s_type"
 
 @cache
 def inputs(gains: str = GAINS) -> BuildInputs:
+    """Build inputs: ``jaguar_s_type``, `gains`, the default estimator settings."""
     return BuildInputs(load_vehicle("jaguar_s_type"), load_gains(gains),
                        load_estimator_settings(None))
 
 
 @cache
 def build_dir(root: str, gains: str = GAINS) -> Path:
+    """Build (or reuse) the estimator for `gains` in ``root/build-<gains>`` (once per root)."""
     return ensure_build(inputs(gains), Path(root) / f"build-{gains}").folder

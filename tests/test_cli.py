@@ -83,6 +83,7 @@ def test_bad_output_extension(tmp_path):
     assert main(["simulate", "--scenario", "combined", "--out", str(tmp_path / "x.txt")]) == 2
 
 
+@pytest.mark.slow
 def test_run_quick_writes_the_run_folder(tmp_path):
     out = tmp_path / "run"
     assert main(["run", "--quick", "--out", str(out)]) == 0
@@ -106,6 +107,7 @@ def test_run_quick_writes_the_run_folder(tmp_path):
     assert abs(cp["estimate"] - cp["base"]) / cp["base"] > 0.1
 
 
+@pytest.mark.slow
 def test_unwritable_output_is_a_failure_not_a_traceback(tmp_path):
     target = tmp_path / "ro"
     target.mkdir()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import yaml
 
 from frictionlab.cli import main
@@ -23,6 +24,7 @@ def _tiny_config(tmp_path):
     return path
 
 
+@pytest.mark.slow
 def test_design_command_writes_gains(tmp_path, capsys):
     out = tmp_path / "gains.yaml"
     code = main(["design", "--vehicle", "jaguar_s_type", "--config",

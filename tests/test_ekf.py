@@ -1,8 +1,9 @@
-"""The EKF baseline (issue 6): accuracy on the simulator, Jacobians, covariance, guards, CLI."""
+"""The EKF baseline: accuracy on the simulator, Jacobians, covariance, guards, CLI."""
 
 from __future__ import annotations
 
 import csv
+import warnings
 from functools import cache
 
 import numpy as np
@@ -16,17 +17,19 @@ from frictionlab.estimates import ESTIMATE_COLUMNS, read_estimate
 from frictionlab.evaluation import evaluate_patches
 from frictionlab.logs import write_log
 from frictionlab.runtime.api import (
+    EKFEstimator,
     Estimator,
     create_estimator,
     measurement_matrix,
     method_flags,
     sample_intervals,
 )
-from frictionlab.runtime.ekf import EKFEstimator, build_ekf_step, load_ekf_settings
+from frictionlab.runtime.ekf import build_ekf_step
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES, build_step
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
 from frictionlab.runtime.preprocess import FILTER_NAMES
 from frictionlab.runtime.stability import choose_substeps
+from frictionlab.settings_files import load_ekf_settings
 
 SCENARIOS = ("daily_driving", "lateral_excitation")
 
@@ -94,7 +97,7 @@ def test_tracks_mu_on_lateral_excitation(runs):
 def test_daily_driving_steady_state(runs):
     # Lane changes start 4.5 s into each patch: a lateral-only estimator cannot see a
     # new surface before them, so delays of ~5 s are expected and not asserted; the
-    # steady-state error is (measured 0.015-0.064, bound 0.15 as in issue 6).
+    # steady-state error is (measured 0.015-0.064, bound 0.15).
     res, est, _, _, _ = runs["daily_driving"]
     print("\nEKF on daily_driving")
     patches = _patches(res, est[:, 0])
@@ -234,17 +237,19 @@ def test_per_step_calls_equal_the_batch(runs, ekf):
 
 
 def test_dispatch_through_the_api():
-    veh, s, _ = _setup()
+    veh, s, e = _setup()
     gains = load_gains("eq22_x10")
-    with pytest.warns(UserWarning, match="casadi"):
-        est = create_estimator(veh, gains, s, backend="c", method="ekf")
-    assert isinstance(est, EKFEstimator) and est.backend == "casadi"
-    with pytest.raises(UserInputError, match="create_estimator"):
-        Estimator(veh, gains, s, backend="casadi", method="ekf")
-    with pytest.raises(UserInputError, match="casadi"):
-        EKFEstimator(veh, s, backend="c")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no fallback any more: the EKF has a C build too
+        est = create_estimator(veh, gains, s, backend="casadi", method="ekf", ekf_settings=e)
+    assert isinstance(est, EKFEstimator) and est.backend == "casadi" and est.kind == "ekf"
+    one = Estimator(veh, gains, s, backend="casadi", method="ekf")  # the same runner
+    assert one.kind == "ekf" and one.memory_names == est.memory_names
+    with pytest.raises(UserInputError, match="backend"):
+        EKFEstimator(veh, s, backend="fortran")
 
 
+@pytest.mark.slow
 def test_cli_estimate_method_ekf_writes_the_pinned_file(tmp_path, simulated, capsys):
     _, res = simulated("lateral_excitation")
     log = tmp_path / "lat.csv"
@@ -260,9 +265,15 @@ def test_cli_estimate_method_ekf_writes_the_pinned_file(tmp_path, simulated, cap
     assert len(est.t) == len(res.log["t"])
     assert set(est.mode_names) <= {"lateral", "open_loop"}
     assert "casadi backend, ekf" in capsys.readouterr().err
-    # the default backend (c) falls back to casadi with a warning
-    assert main(["estimate", str(log), "--method", "ekf", "--out", str(out)]) == 0
-    assert "no C build" in capsys.readouterr().err
+    # the default backend (c) builds the EKF's C library (tests/test_ekf_c.py)
+    out_c = tmp_path / "est-c.csv"
+    assert main(["estimate", str(log), "--method", "ekf", "--lib", str(tmp_path / "ekf-build"),
+                 "--out", str(out_c)]) == 0
+    err = capsys.readouterr().err
+    assert "c backend, ekf" in err and "library built" in err and "warning" not in err
+    est_c = read_estimate(out_c)
+    np.testing.assert_allclose(est_c.mu_hat, est.mu_hat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(est_c.alpha_f_hat, est.alpha_f_hat, rtol=0, atol=1e-9)
 
 
 def test_quality_flags_hold_and_reset(ekf, simulated):

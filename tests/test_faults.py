@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 import pytest
-from runtime_support import build_dir, inputs
+from runtime_support import inputs
 
 from frictionlab.ingest import DataQualityWarning, load_measurements
 from frictionlab.logs import Log, write_log
@@ -28,8 +28,9 @@ MARGIN = {"dropout": 0.01, "stuck_ay": 0.01, "bias_ay": 0.04, "bias_tau_s": 0.03
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return build_dir(str(tmp_path_factory.getbasetemp() / "issue7-lib"))
+def lib(estimator_lib):
+    """The default build the whole test run shares (conftest.py); read-only."""
+    return estimator_lib
 
 
 def _estimate(lib, log, quality=None):

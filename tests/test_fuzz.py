@@ -1,5 +1,7 @@
-"""Property tests (hypothesis, bounded examples): loaders fail only with documented errors,
-the estimator step stays finite and in range, native code refuses bad builds and arrays."""
+"""Property tests (hypothesis, bounded examples): loaders fail only with documented errors
+and whatever they return is a valid log (``log_properties``) holding what the file held;
+channel maps that load say what their file said; the estimator step stays finite and in
+range; native code refuses bad builds and arrays."""
 
 from __future__ import annotations
 
@@ -9,15 +11,18 @@ import warnings
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from runtime_support import build_dir, inputs
+from log_properties import assert_valid_ingest, assert_valid_log
+from runtime_support import inputs
 
-from frictionlab.channels import load_channel_map
+from frictionlab.channels import MAX_FACTOR, UNITS, dimension_of, load_channel_map
 from frictionlab.config import ConfigError
 from frictionlab.errors import UserInputError
 from frictionlab.ingest import load_measurements
 from frictionlab.logs import LogError, read_log
+from frictionlab.models.signals import CANONICAL_COLUMNS, channel
 from frictionlab.runtime import codegen
 from frictionlab.runtime.api import Estimator
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES
@@ -32,8 +37,9 @@ FUZZ = settings(max_examples=60, deadline=None,
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return build_dir(str(tmp_path_factory.getbasetemp() / "issue7-lib"))
+def lib(estimator_lib):
+    """The default build the whole test run shares (conftest.py); read-only."""
+    return estimator_lib
 
 
 # ---- loaders
@@ -41,7 +47,22 @@ def lib(tmp_path_factory):
 _TOKENS = st.sampled_from(["t", "vx", "ax", "ay", "r", "delta", "tau_s", "tau_m", "omega_fl",
                            "0", "1", "-1", "0.01", "1e308", "1e400", "-inf", "nan", "", " ",
                            "abc", "1,5", '"', "\r", "\n", ",", ";", "\x00", "\xff", "é"])
-_CSV = st.lists(_TOKENS, max_size=60).map("".join)
+_SOUP = st.lists(_TOKENS, max_size=60).map("".join)
+_CELL = st.sampled_from(["0", "1", "-1", "0.01", "2.5", "", " ", "nan", "1e400", "-inf", "abc",
+                         '"1"', "1,5", "0x10", "\x00"])
+_PLAIN = st.sampled_from(["0", "1", "-1", "0.01", "0.5", " -0.2 ", "1e-3"])
+
+
+def _table(cell):
+    rows = st.lists(st.lists(cell, min_size=7, max_size=7), max_size=6)
+    return rows.map(lambda rs: "\n".join(f"{0.01 * i:.2f},{','.join(r)}"
+                                          for i, r in enumerate(rs)))
+
+
+_ROWS = st.one_of(_table(_PLAIN), _table(st.one_of(_PLAIN, st.sampled_from(["nan", ""]))),
+                  _table(_CELL))
+"""100 Hz tables of numbers, of numbers with missing cells, or of hostile cells."""
+_CSV = st.one_of(_SOUP, _ROWS)
 _HEADER = "t,vx,ax,ay,r,delta,tau_s,tau_m\n"
 
 
@@ -56,11 +77,23 @@ def _load(path, **kw):
 def test_csv_loaders_raise_only_log_errors(tmp_path, text, with_header):
     p = tmp_path / "f.csv"
     p.write_bytes(((_HEADER if with_header else "") + text).encode("utf-8", "surrogatepass"))
-    for load in (lambda: _load(p, require="any"), lambda: read_log(p, require="any")):
-        try:
-            load()
-        except LogError:
-            pass
+    ingested = log = None
+    try:
+        ingested = _load(p, require="any")
+        assert_valid_ingest(ingested)
+    except LogError:
+        pass
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            log = read_log(p, require="any")
+        assert_valid_log(log)  # read_log admits no NaN at all
+    except LogError:
+        pass
+    if ingested is not None and log is not None:  # the two readers agree on a clean table
+        assert list(ingested.log) == list(log)
+        for name in log:
+            np.testing.assert_array_equal(ingested.log[name], log[name], err_msg=name)
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
@@ -75,25 +108,59 @@ def test_binary_garbage_raises_only_log_errors(tmp_path, data, suffix):
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore")
         try:
-            _load(p, require="any")
+            res = _load(p, require="any")
         except LogError:
-            pass
+            return
+    assert_valid_ingest(res)
+
+
+_VX = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
+                st.floats(-5.0, 100.0), st.just(float("nan")))
+"""A vx sample: any float, a plausible speed, or missing."""
+_STAMPS = st.one_of(
+    st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=30),
+    st.tuples(st.floats(-1e3, 1e3), st.lists(st.floats(3e-4, 0.09), max_size=29)).map(
+        lambda a: [a[0], *(a[0] + np.cumsum(a[1]))]))
+"""Time stamps: any floats (mostly refused), or a time base of about 11 Hz-3.3 kHz."""
+
+
+def _plausible(t: np.ndarray, vx: np.ndarray) -> bool:
+    """Whether the docs promise that a table of `t` and `vx` (rest 0) loads: increasing
+    time at 10 Hz-5 kHz (median interval, kept clear of the bounds), vx missing or in
+    [-5, 100] m/s, and at least one vx sample."""
+    d = np.diff(t)
+    if not np.all(d > 0) or (d.size and not 10.1 <= 1.0 / np.median(d) <= 4900.0):
+        return False
+    return bool(np.isfinite(vx).any() and np.all(np.isnan(vx) | ((vx >= -5) & (vx <= 100))))
 
 
 @FUZZ
-@given(values=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64),
-                       min_size=1, max_size=30),
-       times=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=30))
+@given(values=st.lists(_VX, min_size=1, max_size=30), times=_STAMPS)
 def test_numeric_tables_raise_only_log_errors(tmp_path, values, times):
     n = min(len(values), len(times))
-    rows = [f"{times[i]!r},{values[i]!r},0,0,0,0,0,0" for i in range(n)]
+    t, vx = np.asarray(times[:n], dtype=float), np.asarray(values[:n], dtype=float)
+    rows = [f"{float(t[i])!r},{float(vx[i])!r},0,0,0,0,0,0" for i in range(n)]
     p = tmp_path / "n.csv"
     p.write_text(_HEADER + "\n".join(rows) + "\n")
     try:
         res = _load(p, require="lateral")
     except LogError:
+        assert not _plausible(t, vx), "a valid table was refused"
         return
-    assert res.log.n_samples >= 1 and np.all(np.isfinite(res.log.t))
+    assert_valid_ingest(res, ("lateral",))
+    log, q = res.log, res.quality
+    assert res.rate is None  # one table: its own time stamps are kept, not resampled
+    np.testing.assert_array_equal(log.t, t)
+    ok = np.isfinite(vx)
+    np.testing.assert_array_equal(log["vx"][ok], vx[ok])  # valid samples are unchanged
+    # a missing sample is interpolated between valid ones (or an edge value held) or left
+    # NaN and held; flags mark only samples that were missing
+    filled = log["vx"][~ok]
+    filled = filled[np.isfinite(filled)]
+    assert np.all((filled >= vx[ok].min()) & (filled <= vx[ok].max()))
+    assert not ((q.hold | q.bridged) & ok).any()
+    for name in ("ax", "ay", "r", "delta", "tau_s", "tau_m"):
+        np.testing.assert_array_equal(log[name], 0.0)
 
 
 _YAML = st.lists(st.sampled_from(["channels:", "\n", "  ", "vx:", "{source: V, unit: km/h}",
@@ -102,15 +169,77 @@ _YAML = st.lists(st.sampled_from(["channels:", "\n", "  ", "vx:", "{source: V, u
                   max_size=30).map("".join)
 
 
+_MAP_COLUMNS = st.sampled_from(["vx", "ax", "ay", "r", "delta", "delta_dot", "tau_s", "tau_m",
+                                 "omega_fl", "grade", "mu_ref", "t", "mu", "VX"])
+_NUMBER = st.one_of(st.floats(-10.0, 10.0), st.floats(allow_nan=True, allow_infinity=True),
+                    st.integers(-3, 3), st.sampled_from([0.0, 1e-12, 2e9, "1", True, None]))
+_SPEC = st.one_of(
+    st.fixed_dictionaries(
+        {"source": st.sampled_from(["VehSpd", " AccLat ", "Whl.Spd-1", "", "a\tb", "x" * 300, 7])},
+        optional={"unit": st.sampled_from(["km/h", "m/s", "deg", "deg/s", "rad", "g", "m/s^2",
+                                           "rpm", "N m", "Nm", "%", "s", "G", "furlong"]),
+                  "scale": _NUMBER, "offset": _NUMBER,
+                  "steering_ratio": st.one_of(_NUMBER, st.floats(0.5, 120.0)),
+                  "gain": _NUMBER}),
+    st.fixed_dictionaries({"source": st.just("Sig")},  # SI unit: valid unless the scale is 0
+                          optional={"scale": st.floats(-10.0, 10.0),
+                                    "offset": st.floats(-10.0, 10.0)}),
+    st.sampled_from(["VehSpd", "", "  "]), _NUMBER)
+_MAPS = st.fixed_dictionaries(
+    {"channels": st.dictionaries(_MAP_COLUMNS, _SPEC, max_size=4)},
+    optional={"rate": st.one_of(st.floats(10.0, 5000.0), st.floats(0.0, 1e4),
+                                st.sampled_from(["fast", None, -1, float("nan")])),
+              "max_bridge": st.one_of(st.floats(0.0, 60.0), st.floats(-1.0, 100.0))})
+"""Channel maps from plausible and hostile parts, dumped with yaml.safe_dump."""
+
+
+def _assert_valid_map(cmap) -> None:
+    assert cmap.channels and list(cmap.channels) == [c for c in CANONICAL_COLUMNS
+                                                     if c in cmap.channels]
+    for col, spec in cmap.channels.items():
+        assert spec.column == col and spec.source == spec.source.strip() and spec.source
+        assert spec.source.isprintable() and UNITS[spec.unit].dimension == dimension_of(col)
+        assert np.isfinite(spec.scale) and 1 / MAX_FACTOR <= abs(spec.scale) <= MAX_FACTOR
+        assert np.isfinite(spec.offset) and abs(spec.offset) <= MAX_FACTOR
+        assert spec.steering_ratio is None or (col in ("delta", "delta_dot")
+                                               and 1.0 <= spec.steering_ratio <= 100.0)
+        assert np.isfinite(spec.gain) and np.isfinite(spec.bias)
+    assert cmap.rate is None or 10.0 <= cmap.rate <= 5000.0
+    assert cmap.max_bridge is None or 0.0 <= cmap.max_bridge <= 60.0
+
+
 @FUZZ
 @given(text=_YAML)
 def test_channel_maps_raise_only_config_errors(tmp_path, text):
     p = tmp_path / "m.yaml"
     p.write_text(text)
     try:
-        load_channel_map(p)
+        cmap = load_channel_map(p)
     except ConfigError:
-        pass
+        return
+    _assert_valid_map(cmap)
+
+
+@settings(FUZZ, max_examples=150)  # about one map in ten loads
+@given(data=_MAPS)
+def test_structured_channel_maps_load_what_they_say(tmp_path, data):
+    p = tmp_path / "m.yaml"
+    p.write_text(yaml.safe_dump(data))
+    try:
+        cmap = load_channel_map(p)
+    except ConfigError:
+        return
+    _assert_valid_map(cmap)
+    assert set(cmap.channels) == set(data["channels"])
+    for col, entry in data["channels"].items():
+        spec, entry = cmap.channels[col], ({"source": entry} if isinstance(entry, str)
+                                           else entry)
+        assert spec.source == entry["source"].strip()
+        assert spec.unit == entry.get("unit", channel(col).unit)
+        assert spec.scale == entry.get("scale", 1.0)
+        assert spec.offset == entry.get("offset", 0.0)
+        assert spec.steering_ratio == entry.get("steering_ratio")
+    assert cmap.rate == data.get("rate") and cmap.max_bridge == data.get("max_bridge")
 
 
 # ---- the estimator step, both backends

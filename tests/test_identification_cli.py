@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_identification_support import BASE, truth_log
+from identification_support import BASE, truth_log
 
 from frictionlab.cli import main
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
@@ -45,6 +45,7 @@ def test_segments_of_scenarios():
     assert len(rep.of("coast_down")) == 1
 
 
+@pytest.mark.slow
 def test_solver_failure_is_reported_and_nothing_written(tmp_path):
     s = _settings()
     s = replace(s, tire=replace(s.tire, max_iter=1))
@@ -60,6 +61,7 @@ def test_solver_failure_is_reported_and_nothing_written(tmp_path):
     assert not (tmp_path / "o.yaml").exists()
 
 
+@pytest.mark.slow
 def test_cli_steering_only(tmp_path, capsys):
     write_log(truth_log("steering_transient"), tmp_path / "st.csv")
     code = main(["identify", str(tmp_path / "st.csv"), "--vehicle", BASE, "--only", "steering",
@@ -73,6 +75,7 @@ def test_cli_steering_only(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not REAL_LOG.is_file(), reason="real log not available")
 def test_real_log_tire_only(tmp_path):
     lg = read_log(REAL_LOG, require="any").slice_time(150.0, 330.0)

@@ -121,6 +121,7 @@ def test_corrected_forces_are_unbiased_to_second_order(alpha, kappa):
     assert all(float(t) == 0.0 for t in term(kappa, alpha, mu, fz, cp, ell, np.zeros(3)))
 
 
+@pytest.mark.slow
 def test_fit_removes_the_slip_noise_bias_of_l():
     """Steady-state log with sensor noise on vx only (the channel that biased the split):
     without the correction l is ~+0.036 % high (z = +3.9, +3.4, +4.0 over seeds 1-3,
@@ -165,6 +166,7 @@ def test_input_midpoints_are_exact_for_cubics():
     np.testing.assert_allclose(input_midpoints(q), 1.0 + 5.0 * tm - 300.0 * tm**2, atol=1e-12)
 
 
+@pytest.mark.slow  # an IPOPT fit
 def test_steering_fit_has_no_discretisation_bias_at_50_hz():
     """Noise-free 50 Hz log: with linear input interpolation between samples the output
     error gave b_eff -1.2 % and tau_f +8 % (measured); with the cubic midpoints the fit
@@ -189,6 +191,7 @@ def test_steering_fit_has_no_discretisation_bias_at_50_hz():
             getattr(VEH.steering, name), rel=tol), name
 
 
+@pytest.mark.slow
 def test_simex_removes_most_of_the_input_noise_bias():
     """Input-noise (attenuation) bias of the output error, made large on purpose: 3 N m
     on tau_a_ref, all other channels but delta quiet.  Measured on seed 1: uncorrected

@@ -5,12 +5,14 @@ from __future__ import annotations
 from dataclasses import replace
 
 import pytest
-from test_identification_support import BASE, TRUTH, truth_log
+from identification_support import BASE, TRUTH, truth_log
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
 from frictionlab.identification.api import identify
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.logs import Log
+
+pytestmark = pytest.mark.slow  # every test here runs an IPOPT fit (the shared one: ~9 s)
 
 SCENARIOS = ("steady_state", "steering_transient", "straight_accel_concrete",
              "straight_accel_snow", "coast_down")

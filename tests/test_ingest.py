@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from runtime_support import build_dir, inputs
+from runtime_support import GAINS, inputs
 
 from frictionlab.cli import main
 from frictionlab.ingest import DataQualityWarning, gap_free_log, load_measurements
@@ -29,8 +29,9 @@ WHEELS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return build_dir(str(tmp_path_factory.getbasetemp() / "issue7-lib"))
+def lib(estimator_lib):
+    """The default build the whole test run shares (conftest.py); read-only."""
+    return estimator_lib
 
 
 def _estimate(lib, ing):
@@ -357,7 +358,7 @@ def test_a_failing_estimate_leaves_no_output(tmp_path, lib):
     p = _csv(tmp_path, cols)
     out = tmp_path / "est.csv"
     out.write_text("previous\n")
-    assert main(["estimate", str(p), "--gains", "eq22_x10", "--lib", str(lib),
+    assert main(["estimate", str(p), "--gains", GAINS, "--lib", str(lib),
                  "--out", str(out)]) == 2
     assert out.read_text() == "previous\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["est.csv", "log.csv"]

@@ -15,8 +15,10 @@ import pyarrow.parquet as pq
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from log_properties import assert_valid_log
 
 from frictionlab import logs
+from frictionlab.io import writer
 from frictionlab.logs import ExtraColumnsWarning, Log, LogError, read_log, write_log
 from frictionlab.models import signals
 from frictionlab.models.signals import CANONICAL_COLUMNS, CHANNELS, REQUIREMENTS, required_columns
@@ -562,7 +564,7 @@ def test_write_failure_midway_keeps_old_file(tmp_path, monkeypatch, ext):
         f.write(b"half a fi")
         raise OSError("disk full")
 
-    monkeypatch.setattr(logs, "_write_csv" if ext == ".csv" else "_write_parquet", broken)
+    monkeypatch.setattr(writer, "_write_csv" if ext == ".csv" else "_write_parquet", broken)
     with pytest.raises(OSError, match="disk full"):
         write_log({"t": [0.0, 1.0, 2.0]}, path)
     assert path.read_bytes() == before
@@ -730,8 +732,9 @@ def test_read_log_arbitrary_bytes_only_raises_log_error(tmp_path, data, require)
         except LogError as exc:
             assert exc.path == path
             return
-    assert log.n_samples >= 1
-    assert np.all(np.isfinite(log.t)) and np.all(np.diff(log.t) > 0)
+    assert_valid_log(log)  # canonical, aligned, finite, t increasing, values plausible
+    uses = (require,) if isinstance(require, str) else require
+    assert set(required_columns(("any", *uses))) <= set(log)
 
 
 @settings(

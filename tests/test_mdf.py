@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 import pytest
 import yaml
-from runtime_support import build_dir
+from runtime_support import GAINS
 
 from frictionlab.cli import main
 from frictionlab.config import load_vehicle
@@ -102,13 +102,13 @@ def test_mdf_columns_equal_the_canonical_csv(files):
                                    err_msg=name)
 
 
-def test_mdf_estimate_matches_the_csv_estimate(files, tmp_path_factory):
+def test_mdf_estimate_matches_the_csv_estimate(files, estimator_lib):
     root, slow = files
-    lib = build_dir(str(tmp_path_factory.getbasetemp() / "issue7-lib"))
+    lib = estimator_lib
     for src, extra in (("vendor.mf4", ["--channel-map", str(root / "map.yaml")]),
                        ("canon.csv", [])):
         out = root / f"{src}.est.csv"
-        assert main(["estimate", str(root / src), "--gains", "eq22_x10", "--lib", str(lib),
+        assert main(["estimate", str(root / src), "--gains", GAINS, "--lib", str(lib),
                      "--out", str(out), *extra]) == 0
     a = read_estimate(root / "vendor.mf4.est.csv")
     b = read_estimate(root / "canon.csv.est.csv")

@@ -9,8 +9,8 @@ Report and plot folders are owned folders too; an existing single-file output is
 only if it is the tool's own (signature, header or columns) or with --overwrite; an
 existing build folder is filled in place, never replaced; a modified library is a failure
 (exit 1) whether it is loaded or rebuilt.
-One real C build per module (plus two small rebuilds); the rest copies it or fakes the
-compiler.
+The test run's shared C build (``estimator_lib``) plus two small rebuilds; the rest copies
+it or fakes the compiler.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import pytest
-from runtime_support import GAINS, build_dir, inputs
+from runtime_support import GAINS, inputs
 
 from frictionlab.cli import main
 from frictionlab.errors import FrictionlabFailure, UserInputError
@@ -43,8 +43,9 @@ from frictionlab.runtime.native import LibraryMismatchError, NativeEstimator
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory) -> Path:
-    return build_dir(str(tmp_path_factory.mktemp("rtf")))
+def lib(estimator_lib) -> Path:
+    """The default build the whole test run shares (conftest.py); read-only."""
+    return estimator_lib
 
 
 @pytest.fixture(scope="module")
@@ -195,9 +196,9 @@ def test_interrupted_estimate_log_yaml_and_plot_writes_leave_no_temp(tmp_path, m
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from frictionlab import logs
     from frictionlab.config import load_gains, save_yaml
     from frictionlab.estimates import write_estimate
+    from frictionlab.io import writer
     from frictionlab.logs import write_log
     from frictionlab.plots import save_figure
     from frictionlab.runtime.api import EstimateResult
@@ -211,7 +212,7 @@ def test_interrupted_estimate_log_yaml_and_plot_writes_leave_no_temp(tmp_path, m
         with pytest.raises(KeyboardInterrupt):
             write_estimate(r, tmp_path / "est.csv")
     with monkeypatch.context() as m:
-        m.setattr(logs, "_write_csv", interrupt)
+        m.setattr(writer, "_write_csv", interrupt)
         with pytest.raises(KeyboardInterrupt):
             write_log({"t": [0.0, 1.0]}, tmp_path / "log.csv")
     with monkeypatch.context() as m:
@@ -310,6 +311,7 @@ def test_tampered_library_is_refused_and_kept(lib, tmp_path, log_csv, capsys):
     assert so.read_bytes() == bytes(data) and not (tmp_path / "e.csv").exists()
 
 
+@pytest.mark.slow
 def test_missing_manifest_policy(lib, tmp_path):
     # the tool's own folder (marker): rebuilt, with a notice
     own = _copy_build(lib, tmp_path / "own")
@@ -333,6 +335,7 @@ def test_missing_manifest_policy(lib, tmp_path):
     assert _temps(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_a_build_for_other_configs_is_rebuilt_keeping_other_files(lib, tmp_path):
     folder = _copy_build(lib, tmp_path / "b")
     (folder / "notes.txt").write_text("mine")
@@ -556,13 +559,13 @@ def test_design_plot_refuses_a_foreign_folder_and_reuses_its_own(tmp_path, monke
 
     calls = []
 
-    def fake_design(vehicle, settings, progress=None):
+    def fake_design(vehicle, settings, progress=None, paper_gains=None):
         calls.append(1)
         return type("R", (), {"gains": load_gains(GAINS), "rs_fraction": 0.5,
                               "rs_fraction_paper_gains": 0.4,
                               "rs_fraction_unit_gains": 0.3, "wall_time": 0.0})()
 
-    def fake_plot(vehicle, settings, gains, folder):
+    def fake_plot(vehicle, settings, gains, folder, paper_gains=None):
         return [write_text_atomic(Path(folder) / "fig7_alpha_plane.png", "png")]
 
     monkeypatch.setattr(design_cmd, "run_design", fake_design)
@@ -587,6 +590,7 @@ def test_design_plot_refuses_a_foreign_folder_and_reuses_its_own(tmp_path, monke
     assert "run folder, not a plots folder" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_identify_twice_reuses_its_outputs_and_refuses_edited_ones(tmp_path, capsys):
     log = tmp_path / "s.csv"
     assert main(["simulate", "--scenario", "steady_state", "--out", str(log)]) == 0
@@ -640,6 +644,7 @@ def test_estimate_out_refuses_a_foreign_file_and_replaces_its_own(tmp_path, lib,
     assert _temps(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_simulate_replaces_its_own_logs_and_plots_only(tmp_path, capsys):
     csv, pq, png = tmp_path / "d.csv", tmp_path / "d.parquet", tmp_path / "d.png"
     for out in (csv, pq):  # the README's session, twice

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from runtime_support import build_dir
 
 from frictionlab.cli import main
 from frictionlab.commands.codegen import load_estimator_settings
@@ -76,6 +75,7 @@ def test_the_gate_rejects_nothing_on_clean_logs(setup, simulated, scenario):
     np.testing.assert_array_equal(a.alpha_f_hat, b.alpha_f_hat)
 
 
+@pytest.mark.slow  # 1-3 s per rung; the fast subset keeps the single-glitch tests below
 @pytest.mark.parametrize("scenario", ["daily_driving", "lateral_excitation"])
 @pytest.mark.parametrize("channel", CHANNELS)
 def test_a_single_in_range_glitch_does_not_move_mu(setup, simulated, scenario, channel):
@@ -104,7 +104,7 @@ def test_a_single_in_range_glitch_does_not_move_mu(setup, simulated, scenario, c
         assert worst_plain > 10 * GLITCH_TOL
 
 
-def test_the_issue_case_tau_s_4999_on_ice(setup, simulated):
+def test_tau_s_4999_on_ice_is_rejected(setup, simulated):
     """One tau_s sample of 4999 N m on the ice patch drove mu_hat to 1.14 for 2.4 s."""
     _, gated, plain = setup
     log = _log(simulated, "daily_driving")
@@ -173,13 +173,14 @@ def test_the_ekf_is_gated_too(simulated):
     assert np.max(np.abs(est.mu_hat - clean.mu_hat)) <= GLITCH_TOL
 
 
-def test_c_equals_casadi_with_glitches_and_the_cli_reports_them(setup, simulated, tmp_path):
+def test_c_equals_casadi_with_glitches_and_the_cli_reports_them(setup, simulated, tmp_path,
+                                                                 estimator_lib):
     veh, gated, _ = setup
     log = _log(simulated, "daily_driving")
     n = len(log["t"])
     g = _glitched(_glitched(log, "tau_s", n // 3, 4999.0), "ay", 2 * n // 3, -39.0)
     ref = _run(gated, g)
-    lib = build_dir(str(tmp_path / "lib"))
+    lib = estimator_lib  # built from the same vehicle, gains and settings as `gated`
     with Estimator(veh, load_gains(GAINS), gated.settings, backend="c", build_dir=lib) as c:
         out = c.run(g)
     np.testing.assert_allclose(out.mu_hat, ref.mu_hat, rtol=0, atol=1e-9)
@@ -204,6 +205,7 @@ def test_the_cli_warns_once_with_the_counts(simulated, tmp_path, capsys):
     assert len(lines) == 1 and lines[0].startswith("warning: ") and "delta 1" in lines[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("channel", ["delta_dot", "grade"])
 def test_glitches_in_the_optional_channels(setup, simulated, channel):
     """delta_dot and grade are optional log columns: a log that has them is gated too."""
@@ -227,6 +229,7 @@ def test_glitches_in_the_optional_channels(setup, simulated, channel):
 REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" / "log.csv"
 
 
+@pytest.mark.slow  # 55 001 samples through the CasADi backend
 @pytest.mark.skipif(not REAL_LOG.is_file(), reason="the shared real log is not beside the repo")
 def test_the_real_track_log_keeps_its_data_and_loses_its_glitch():
     """The real log has one corrupted steer sample (0.478 rad among -0.048 at 671.67 s);

@@ -408,6 +408,7 @@ def test_packaged_configs_stay_well_below_the_cap():
 # ------------------------------------------------------------- special files
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs os.mkfifo")
 def test_a_fifo_log_does_not_hang(tmp_path):
     os.mkfifo(tmp_path / "x.csv")
@@ -425,6 +426,7 @@ def test_a_fifo_config_does_not_hang(tmp_path):
     _assert_one_clear_line(out.stderr, "v.yaml", "is a FIFO")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs os.mkfifo")
 def test_a_fifo_estimate_or_channel_map_does_not_hang(tmp_path):
     os.mkfifo(tmp_path / "est.csv")
@@ -492,7 +494,7 @@ def test_unreadable_files(tmp_path, monkeypatch):
             return fake
 
         monkeypatch.setattr(input_files.os, "open", denied(real_os_open))
-        monkeypatch.setattr("frictionlab.logs.open", denied(real_open), raising=False)
+        monkeypatch.setattr("frictionlab.io.readers.open", denied(real_open), raising=False)
     with pytest.raises(ConfigError, match="Permission denied"):
         load_vehicle(cfg)
     with pytest.raises(LogError, match="Permission denied"):
@@ -686,6 +688,7 @@ def test_hostile_header_names_are_shortened(tmp_path):
 # ------------------------------------------------------------- MDF4
 
 
+@pytest.mark.slow
 def test_a_truncated_mdf_file_prints_one_line(tmp_path):
     pytest.importorskip("asammdf")
     from asammdf import MDF, Signal

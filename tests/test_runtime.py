@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from runtime_support import GAINS, build_dir, inputs
+from runtime_support import GAINS, inputs
 
 from frictionlab.errors import UserInputError
 from frictionlab.evaluation import evaluate_patches
@@ -23,8 +23,9 @@ from frictionlab.simulator.scenarios import scenario_names
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return build_dir(str(tmp_path_factory.mktemp("rt")))
+def lib(estimator_lib):
+    """The default build the whole test run shares (conftest.py); read-only."""
+    return estimator_lib
 
 
 def _estimators(lib, method="integrated"):
@@ -35,7 +36,7 @@ def _estimators(lib, method="integrated"):
 
 @pytest.fixture(scope="module")
 def results(lib, simulated):
-    """C and CasADi estimates of every scenario."""
+    """C and CasADi estimates of every scenario (~5 s: the tests using it are slow)."""
     out = {}
     for name in scenario_names():
         _, res = simulated(name)
@@ -45,6 +46,7 @@ def results(lib, simulated):
     return out
 
 
+@pytest.mark.slow
 def test_c_and_casadi_agree_on_every_scenario(results):
     for name, (_, c, ref) in results.items():
         for field in ("mu_hat", "alpha_f_hat", "mode", "mu_lower"):
@@ -53,6 +55,7 @@ def test_c_and_casadi_agree_on_every_scenario(results):
             np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=f"{name} {field}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["daily_driving", "lateral_excitation"])
 def test_accuracy_targets(results, scenario):
     res, est, _ = results[scenario]
@@ -67,6 +70,7 @@ def test_accuracy_targets(results, scenario):
             assert p.delay <= 3.0, p
 
 
+@pytest.mark.slow
 def test_every_mode_is_exercised(results):
     seen = set()
     for _, est, _ in results.values():
@@ -74,6 +78,7 @@ def test_every_mode_is_exercised(results):
     assert seen == set(MODES)
 
 
+@pytest.mark.slow
 def test_slip_angle_estimate_tracks_the_truth(results):
     res, est, _ = results["daily_driving"]
     err = est.alpha_f_hat - res.truth["alpha_f"]

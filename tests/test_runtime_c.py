@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from runtime_support import build_dir
 
 from frictionlab.cli import main
 from frictionlab.estimates import ESTIMATE_COLUMNS, read_estimate
@@ -18,8 +17,9 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "deploy.md"
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return build_dir(str(tmp_path_factory.mktemp("rtc")))
+def lib(estimator_lib):
+    """The default build the whole test run shares (conftest.py); read-only."""
+    return estimator_lib
 
 
 def test_generated_c_compiles_cleanly_as_c99(lib, tmp_path):
@@ -32,6 +32,7 @@ def test_generated_c_compiles_cleanly_as_c99(lib, tmp_path):
         assert proc.returncode == 0, proc.stderr
 
 
+@pytest.mark.slow  # compiles and runs a program of its own
 def test_the_c_program_of_the_docs_runs(lib, tmp_path):
     text = DOCS.read_text()
     blocks = re.findall(r"```c\n(.*?)```", text, re.S)
@@ -67,6 +68,7 @@ def test_estimate_cli_writes_the_pinned_file(lib, tmp_path):
     np.testing.assert_allclose(read_estimate(est2).mu_hat, res.mu_hat, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_estimate_cli_refuses_a_build_for_other_gains(lib, tmp_path, capsys):
     log = tmp_path / "d.csv"
     assert main(["simulate", "--scenario", "combined", "--out", str(log)]) == 0

@@ -1,4 +1,4 @@
-# EKF baseline (issue 6): noise covariances and covariance guards.
+# EKF baseline: noise covariances and covariance guards.
 # Defaults are derived from the simulator's sensor noise (configs/simulator/default.yaml)
 # and the measured error of the Eq. 5 aligning-moment sensor; reasoning in docs/ekf.md.
 q_alpha: 5.0e-5            # rad^2/s: steer-rate noise 2.5e-7 + Eq. 36 model error ~4e-5

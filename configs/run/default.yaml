@@ -1,7 +1,7 @@
 # frictionlab run: the true vehicle differs from the base config; the identification
 # maneuvers are simulated with it, identified from the base, and the estimators are
 # evaluated on fresh maneuvers of the truth.
-truth:                      # factors on the base vehicle (Table 1 -> issue 3's test truth)
+truth:                      # factors on the base vehicle (Table 1 -> the test_truth car)
   cp: 0.758                 # 1.65e6 -> 1.25e6
   l: 0.85                   # 0.1 -> 0.085
   J_eff: 0.8

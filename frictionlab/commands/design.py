@@ -19,6 +19,7 @@ from frictionlab.output_files import (
     signed_text,
     write_signed_text,
 )
+from frictionlab.settings_files import load_paper_gains
 
 DEFAULT_CONFIG = "default"
 """Packaged design configuration ``configs/design/default.yaml``."""
@@ -67,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if not out.parent.exists():
         raise UserInputError(f"--out: directory {out.parent} does not exist")
-    result = run_design(vehicle, settings, progress=_print_progress)
+    paper_gains = load_paper_gains(settings)
+    result = run_design(vehicle, settings, progress=_print_progress, paper_gains=paper_gains)
     refuse_foreign_file(out, signed_text(GAINS_KIND), overwrite=args.overwrite)  # again
     write_signed_text(out, GAINS_KIND, lambda tmp: save_yaml(
         result.gains, tmp, header="Observer gains designed by `frictionlab design` "
@@ -79,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         from frictionlab.design.plots import plot_fig7
 
         folder = prepare_output_folder(args.plot, "plots", option="--plot")
-        files = plot_fig7(vehicle, settings, result.gains, folder)
+        files = plot_fig7(vehicle, settings, result.gains, folder, paper_gains=paper_gains)
         for f in files:
             print(f"wrote {f}")
     print(f"wrote {out}", file=sys.stdout)

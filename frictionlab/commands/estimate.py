@@ -7,13 +7,13 @@ import sys
 import time
 import warnings
 
-from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.estimates import is_estimate_file, write_estimate
 from frictionlab.ingest import load_measurements
 from frictionlab.output_files import refuse_foreign_file, refuse_output_is_input
 from frictionlab.runtime.api import METHODS, create_estimator
 from frictionlab.runtime.modes import MODES
+from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,7 +31,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lib", default=None,
                    help="build folder (default: a cache folder keyed by the manifest hash)")
     p.add_argument("--backend", choices=("c", "casadi"), default="c")
-    p.add_argument("--method", choices=sorted(METHODS), default="integrated")
+    p.add_argument("--method", choices=sorted(METHODS), default="integrated",
+                   help="integrated (default), lateral or longitudinal: the integrated "
+                        "estimator; ekf: the EKF baseline (its own C build: give it its own "
+                        "--lib)")
+    p.add_argument("--ekf-config", default=None,
+                   help="EKF noise YAML for --method ekf (default: packaged estimator/ekf)")
     p.add_argument("--out", required=True,
                    help="estimate file (.csv); an existing file is replaced only if it is "
                         "an estimate frictionlab wrote (else refused, see --overwrite)")
@@ -43,7 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab estimate``."""
     refuse_output_is_input(args.out, (args.log, args.channel_map, args.vehicle, args.gains,
-                                      args.estimator_config))
+                                      args.estimator_config, args.ekf_config))
     refuse_foreign_file(args.out, is_estimate_file, overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -51,10 +56,12 @@ def run(args: argparse.Namespace) -> int:
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     settings = load_estimator_settings(args.estimator_config)
-    with warnings.catch_warnings(record=True) as caught:  # ekf: no C build, casadi used
+    ekf = load_ekf_settings(args.ekf_config) if args.method == "ekf" else None
+    with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         est = create_estimator(load_vehicle(args.vehicle), load_gains(args.gains), settings,
-                               backend=args.backend, build_dir=args.lib, method=args.method)
+                               backend=args.backend, build_dir=args.lib, method=args.method,
+                               ekf_settings=ekf)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     with est:

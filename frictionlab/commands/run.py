@@ -7,9 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from frictionlab.config import ConfigError, load_vehicle
-from frictionlab.errors import FrictionlabFailure, UserInputError
-from frictionlab.logs import LogError
+from frictionlab.config import load_vehicle
+from frictionlab.errors import FrictionlabError, FrictionlabFailure
 from frictionlab.pipeline import RUN_STATUS, load_run_settings, run_pipeline
 from frictionlab.simulator.api import load_simulator_settings
 
@@ -44,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         res = run_pipeline(base, sim, Path(args.out), settings, progress=progress)
-    except (UserInputError, ConfigError, LogError, FrictionlabFailure, OSError) as exc:
+    except (FrictionlabError, OSError) as exc:
         stage = getattr(exc, "run_stage", None)
         if stage is None:  # refused before the run started (the folder): the usual message
             raise

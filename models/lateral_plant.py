@@ -1,9 +1,11 @@
-"""The estimator's lateral model: Eq. 36 with per-wheel combined-slip Brush tires.
+"""The estimators' lateral plant: Eq. 36 with per-wheel combined-slip Brush tires.
 
 Compared with the paper's observer model (Eq. 20/36 with static axle loads) this
 one takes per-wheel normal loads (load transfer from measured ``ax``, ``ay``) and
 uses the vehicle's K(mu) map as the longitudinal slip stiffness of the Brush tire,
-as the truth of :mod:`frictionlab.models.four_wheel` does.
+as the truth of :mod:`frictionlab.models.four_wheel` does.  The integrated
+estimator, its stability check and the EKF (:mod:`frictionlab.runtime`) use it, and
+identification uses :func:`wheel_loads`.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.longitudinal import stiffness_from_mu
@@ -26,24 +29,38 @@ class WheelInputs:
     Fz: tuple  # noqa: N815
 
 
+MIN_LOAD_FRACTION = 0.1
+"""Floor of a wheel load as a fraction of its static load [-] (a lifting wheel keeps a
+tenth of its load in the model, so the tire model's divisions by mu Fz stay finite)."""
+
+
+def _floor(x, lower):
+    if isinstance(x, (ca.SX, ca.MX, ca.DM)):
+        return ca.fmax(x, lower)
+    return np.maximum(x, lower)
+
+
 def wheel_loads(veh: VehicleParameters, ax, ay, load_transfer: bool) -> tuple:
     """Per-wheel normal loads ``(fl, fr, rl, rr)`` [N].
 
     Static loads plus, with ``load_transfer``, the longitudinal transfer
     ``m ax h / (2L)`` per wheel and the lateral transfer ``m ay h / w`` split by
-    static axle load (ay > 0 loads the right wheels), each floored at 10 % of static.
+    static axle load (ay > 0 loads the right wheels), each floored at
+    :data:`MIN_LOAD_FRACTION` of static.  ``ax``, ``ay`` [m/s^2] may be numbers, numpy
+    arrays or CasADi expressions.
     """
     fzf, fzr = veh.Fz_front, veh.Fz_rear
     if not load_transfer:
-        return (fzf, fzf, fzr, fzr)
+        zero = 0.0 * ax
+        return (fzf + zero, fzf + zero, fzr + zero, fzr + zero)
     L, h, w, m = veh.wheelbase, veh.cg_height, veh.track, veh.mass  # noqa: N806
     dlong = m * ax * h / (2.0 * L)
-    dlat = m * ay * h / w
-    dlat_f, dlat_r = dlat * veh.b / L, dlat * veh.a / L
+    dlat_f = m * ay * h / w * (veh.b / L)
+    dlat_r = m * ay * h / w * (veh.a / L)
     loads = (fzf - dlong - 0.5 * dlat_f, fzf - dlong + 0.5 * dlat_f,
              fzr + dlong - 0.5 * dlat_r, fzr + dlong + 0.5 * dlat_r)
-    floors = (0.1 * fzf, 0.1 * fzf, 0.1 * fzr, 0.1 * fzr)
-    return tuple(ca.fmax(fz, lo) for fz, lo in zip(loads, floors, strict=True))
+    floors = tuple(MIN_LOAD_FRACTION * f for f in (fzf, fzf, fzr, fzr))
+    return tuple(_floor(fz, lo) for fz, lo in zip(loads, floors, strict=True))
 
 
 def lateral_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,

@@ -1,4 +1,4 @@
-"""Shared simulations for the identification tests (no tests here; cached per session).
+"""Shared simulations of the identification tests and benches (cached per session).
 
 Every log is a packaged scenario simulated on the ``test_truth`` vehicle with the
 default sensor noise.  (The packaged ``steady_state`` scenario stops at 0.8 mu g at
