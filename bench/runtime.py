@@ -27,7 +27,7 @@ import numpy as np
 
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.runtime.api import EKFEstimator, Estimator, measurement_matrix, method_flags
-from frictionlab.runtime.codegen import BuildInputs, ensure_build, find_compiler
+from frictionlab.runtime.codegen import CFLAGS, BuildInputs, ensure_build, find_compiler
 from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
 from frictionlab.simulator.api import load_simulator_settings, simulate
 
@@ -178,7 +178,9 @@ def main() -> None:
         src.write_text(C_TIMER)
         exe = tmp / "timer"
         b = info.folder
-        subprocess.run([find_compiler(), "-O3", "-std=c99", "-I", str(b), str(src),
+        # the library's own optimisation flags, so that the ratio compares like with like
+        flags = [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
+        subprocess.run([find_compiler(), *flags, "-I", str(b), str(src),
                         str(b / "frictionlab_estimator_step.c"),
                         str(b / "frictionlab_estimator_batch.c"), "-lm", "-o", str(exe)],
                        check=True)

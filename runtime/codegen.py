@@ -63,9 +63,16 @@ log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = 1
 PREFIX = "frictionlab_estimator"
-CFLAGS = ("-O3", "-fPIC", "-fno-semantic-interposition", "-shared", "-std=c99")
+CFLAGS = ("-O3", "-fPIC", "-fno-semantic-interposition", "-ffinite-math-only", "-shared",
+          "-std=c99")
 """-fno-semantic-interposition: with -fPIC alone GCC may not inline or optimise calls
-between the exported functions (measured 1.7 vs 1.1 us per step, bench/runtime.py)."""
+between the exported functions (measured 1.7 vs 1.1 us per step, bench/runtime.py).
+-ffinite-math-only: the step's inputs are clipped to finite ranges and every division
+in it is guarded, so no NaN or infinity arises inside (the C API requires finite
+inputs); the flag lets the compiler turn CasADi's 250 ``fmin``/``fmax`` calls into the
+processor's min/max instructions instead of NaN-aware libm calls (0.75 -> 0.48 us per
+step, ``bench/step_profile.py``).  Outputs equal the CasADi backend's within 1e-9
+(tested)."""
 CASADI_INT = "long long int"
 CASADI_REAL = "double"
 
