@@ -12,6 +12,7 @@ import argparse
 import importlib
 import importlib.util
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -50,6 +51,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    previous = _on_sigterm_raise()
     try:
         return int(args.handler(args) or EXIT_OK)
     except UserInputError as exc:  # config, log, arguments (frictionlab.errors)
@@ -62,9 +64,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"frictionlab {args.command}: failed: {exc.strerror or exc}"
               + (f": {exc.filename}" if exc.filename else ""), file=sys.stderr)
         return EXIT_FAILURE
+    except Terminated:
+        print(f"frictionlab {args.command}: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"frictionlab {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, a CI cancel), raised like Ctrl-C so that every
+    clean-up path (temporary files, the run status) runs; exit code 143."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated
+
+
+def _on_sigterm_raise():
+    """Make SIGTERM raise :class:`Terminated`; returns the previous handler (None when not
+    in the main thread, where handlers cannot be set)."""
+    try:
+        return signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:
+        return None
 
 
 if __name__ == "__main__":  # pragma: no cover

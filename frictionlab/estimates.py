@@ -72,10 +72,15 @@ def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
     """
     path = Path(path)
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
     except OSError as exc:
         raise UserInputError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise UserInputError(f"{path}: not an estimate file (not UTF-8 text at byte "
+                             f"{exc.start})") from None
+    except csv.Error as exc:
+        raise UserInputError(f"{path}: not an estimate file ({exc})") from None
     header = tuple(c.strip() for c in rows[0]) if rows else ()
     if header[:len(ESTIMATE_COLUMNS)] != ESTIMATE_COLUMNS:
         raise UserInputError(f"{path}: header must start with {','.join(ESTIMATE_COLUMNS)}")

@@ -24,7 +24,7 @@ import os
 import platform
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -36,14 +36,15 @@ from frictionlab.config import load_dataclass, resolve_config, save_yaml
 from frictionlab.errors import UserInputError
 from frictionlab.estimates import write_estimate
 from frictionlab.evaluation import Evaluation, evaluate, penalised_delays
-from frictionlab.logs import Log, write_log
-from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
-from frictionlab.output_files import (
+from frictionlab.io.output_files import (
     MARKER,
-    is_temp_name,
     prepare_output_folder,
+    recording_writes,
     write_text_atomic,
 )
+from frictionlab.io.record import Log
+from frictionlab.io.writer import write_log
+from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
 from frictionlab.run_settings import RunSettings
 from frictionlab.runtime.modes import MODES
 from frictionlab.simulator.api import simulate
@@ -128,7 +129,7 @@ class RunFolder:
     def __init__(self, out: Path):
         self.out = Path(out)
         self.status: dict = {}
-        self._since_ns = 0
+        self._written_paths: list[Path] | None = None
 
     @property
     def status_path(self) -> Path:
@@ -145,15 +146,26 @@ class RunFolder:
         """
         prepare_output_folder(self.out, "run")
         previous = self._read()
+        stamps = previous.get("file_stamps")
+        stamps = stamps if isinstance(stamps, dict) else {}
         stale = set(RUN_RESULTS) | {f for f in previous.get("files", []) if isinstance(f, str)}
         for rel in sorted(stale):
-            self._remove(rel)
+            self._remove(rel, stamps.get(rel))
         self.status = {"status": "running", "stage": STAGES[0], "stages_done": [],
                        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                        "frictionlab_version": __version__, "error": None,
-                       "previous_run": previous.get("status"), "files": []}
+                       "previous_run": previous.get("status"), "files": [],
+                       "file_stamps": {}}
         self._write()
-        self._since_ns = self.status_path.stat().st_mtime_ns
+
+    @contextlib.contextmanager
+    def recording(self) -> Iterator[RunFolder]:
+        """Context of the stages: every file written through the atomic writers inside it
+        is the run's (:func:`frictionlab.io.output_files.recording_writes`); the list
+        outlives the block, for the final status."""
+        with recording_writes() as written:
+            self._written_paths = written
+            yield self
 
     def begin(self, stage: str) -> None:
         """Record the stage now running (a failure is attributed to it)."""
@@ -192,37 +204,44 @@ class RunFolder:
         return data if isinstance(data, dict) else {}
 
     def _write(self) -> None:
-        if self._since_ns:
-            self.status["files"] = self._written()
+        if self._written_paths is not None:
+            self.status["files"], self.status["file_stamps"] = self._written()
         write_text_atomic(self.status_path, json.dumps(self.status, indent=2) + "\n", fsync=False)
 
-    def _written(self) -> list[str]:
-        """Files of the folder written since the run started (not the build, marker, status)."""
-        files = []
-        for root, dirs, names in os.walk(self.out):
-            rel_root = Path(root).relative_to(self.out)
-            if rel_root == Path("."):
-                dirs[:] = [d for d in dirs if d != "build"]
-            for name in names:
-                if name in (MARKER, RUN_STATUS) and rel_root == Path(".") or is_temp_name(name):
-                    continue
-                try:
-                    if os.lstat(os.path.join(root, name)).st_mtime_ns >= self._since_ns:
-                        files.append((rel_root / name).as_posix())
-                except OSError:
-                    continue
-        return sorted(files)
+    def _written(self) -> tuple[list[str], dict[str, list[int]]]:
+        """The files this run wrote into the folder (not the build, marker or status), and
+        the ``[size, mtime_ns]`` of each as written."""
+        out = self.out.resolve()
+        files: dict[str, list[int]] = {}
+        for path in self._written_paths or ():
+            try:
+                rel = Path(path).resolve().relative_to(out)
+                st = os.lstat(path)
+            except (ValueError, OSError):
+                continue  # outside the run folder, or already gone
+            if not rel.parts or rel.parts[0] == "build" or rel.as_posix() in (MARKER, RUN_STATUS):
+                continue
+            files[rel.as_posix()] = [st.st_size, st.st_mtime_ns]
+        return sorted(files), files
 
-    def _remove(self, rel: str) -> None:
-        """Remove a file of the earlier run (relative path inside the folder, not the build)."""
+    def _remove(self, rel: str, stamp=None) -> None:
+        """Remove a file of the earlier run (relative path inside the folder, not the build)
+        -- only if it is as that run left it (``stamp`` = ``[size, mtime_ns]``): a file
+        changed since is the user's."""
         parts = Path(rel).parts
         if (not parts or Path(rel).is_absolute() or ".." in parts or parts[0] == "build"
                 or rel in (MARKER, RUN_STATUS)):
             return
         path = self.out.joinpath(*parts)
         with contextlib.suppress(OSError):
-            if path.is_symlink() or path.is_file():
-                path.unlink()
+            if not (path.is_symlink() or path.is_file()):
+                return
+            if isinstance(stamp, list) and len(stamp) == 2:
+                st = os.lstat(path)
+                if [st.st_size, st.st_mtime_ns] != stamp:
+                    return
+            path.unlink()
+
 
 
 def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
@@ -242,6 +261,7 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     FrictionlabFailure
         A stage failed (integrator, IPOPT, compiler).
     """
+    _check_before_start(settings)
     folder = RunFolder(Path(out_dir))
     folder.start()
     report = progress or (lambda stage, msg, sec: None)
@@ -253,7 +273,8 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     tracked.started = folder.begin  # type: ignore[attr-defined]
 
     try:
-        result = _run_stages(base, sim, folder.out, settings, tracked)
+        with folder.recording():
+            result = _run_stages(base, sim, folder.out, settings, tracked)
     except BaseException as exc:
         stage = folder.failed(exc)
         with contextlib.suppress(AttributeError, TypeError):
@@ -261,6 +282,31 @@ def run_pipeline(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
         raise
     folder.complete()
     return result
+
+
+def _check_before_start(settings: RunSettings) -> None:
+    """Refuse bad run settings before the folder is touched or any stage runs: unknown
+    scenario names and configs that do not load (each is loaded again by its stage).
+
+    Raises
+    ------
+    UserInputError
+        Naming the scenario or the config file and key.
+    """
+    from frictionlab.design.settings import DesignSettings
+    from frictionlab.identification.settings import IdentificationSettings
+    from frictionlab.settings_files import load_estimator_settings
+    from frictionlab.simulator.scenarios import scenario_names
+
+    known = scenario_names()
+    for name in (*settings.identification_scenarios, *settings.evaluation_scenarios):
+        if name not in known:
+            raise UserInputError(f"unknown scenario {name!r} in the run settings; known: "
+                                 f"{', '.join(known)}")
+    load_estimator_settings(settings.estimator_config)
+    load_dataclass(resolve_config(settings.design_config, "design"), DesignSettings)
+    load_dataclass(resolve_config(settings.identification_config, "identification"),
+                   IdentificationSettings)
 
 
 def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,

@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from frictionlab.errors import UserInputError
+
 
 def rk4(rhs: Callable[..., Any], z, dt, n_sub: int = 1, *, timed: bool = False):
     """State after ``dt`` of ``z' = rhs(z)`` by ``n_sub`` classic RK4 sub-steps.
@@ -37,7 +39,7 @@ def rk4(rhs: Callable[..., Any], z, dt, n_sub: int = 1, *, timed: bool = False):
     """
     n = int(n_sub)
     if n < 1:
-        raise ValueError(f"n_sub must be >= 1, got {n_sub}")
+        raise UserInputError(f"RK4 needs at least one sub-step, got n_sub = {n_sub}")
     h = dt / n
     f = rhs if timed else (lambda x, _c: rhs(x))
     for i in range(n):

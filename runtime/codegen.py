@@ -666,7 +666,12 @@ def ensure_build(inputs: StepInputs, folder: Path | None = None,
         notice = (f"{folder}: rebuilding the estimator ({state.reason}); the earlier build "
                   "is replaced, other files in the folder are kept")
         log.info("%s", notice)
-    cc = find_compiler()
+    try:
+        cc = find_compiler()
+    except FrictionlabFailure as exc:
+        why = (f"{folder} holds no build for these inputs ({state.reason})"
+               if state.state == "stale" else f"{folder} holds no build yet")
+        raise FrictionlabFailure(f"{why}; building one needs a C compiler: {exc}") from None
     names = build_file_names()
     folder.parent.mkdir(parents=True, exist_ok=True)
     clean_stale_temps(folder, keep_dir=lambda d: not _holds_only(d, names))

@@ -167,8 +167,9 @@ class NativeEstimator:
         self._dims(dims.ctypes.data_as(_LL_P))
         layout = manifest["layout"]
         expected = [len(layout[k]) for k in ("memory", "measurements", "flags", "outputs")]
-        if list(dims) != expected:
-            raise LibraryMismatchError(f"{lib_path}: library dimensions {list(dims)} differ "
+        if [int(d) for d in dims] != expected:
+            raise LibraryMismatchError(f"{lib_path}: library dimensions "
+                                       f"{[int(d) for d in dims]} differ "
                                        f"from the manifest {expected}")
         self.n_mem, self.n_meas, self.n_flags, self.n_out = (int(d) for d in dims)
         self.kind = str(manifest.get("kind", "integrated"))

@@ -33,14 +33,15 @@ def _modules() -> list[str]:
 
 
 def _error_classes() -> dict[str, type[BaseException]]:
-    """Every exception class defined in the package (not warnings, not private helpers
-    that never leave their module), by qualified name."""
+    """Every exception class defined in the package (not warnings, not interrupts such as
+    the CLI's SIGTERM ``Terminated(KeyboardInterrupt)``, not private helpers that never
+    leave their module), by qualified name."""
     found: dict[str, type[BaseException]] = {}
     for name in _modules():
         module = importlib.import_module(name)
         for obj in vars(module).values():
             if (inspect.isclass(obj) and issubclass(obj, BaseException)
-                    and not issubclass(obj, Warning)
+                    and not issubclass(obj, (Warning, KeyboardInterrupt))
                     and obj.__module__.split(".")[0] == "frictionlab"
                     and not obj.__name__.startswith("_")):
                 found[f"{obj.__module__}.{obj.__qualname__}"] = obj

@@ -810,3 +810,90 @@ def test_a_modified_library_is_a_failure_when_loaded_too(lib, tmp_path, log_csv,
     assert isinstance(loaded.value, FrictionlabFailure)
     assert not isinstance(loaded.value, UserInputError)
     assert main(["codegen", "--gains", GAINS, "--out", str(copy)]) == 1
+
+
+def test_files_the_user_saves_during_a_run_are_not_the_runs(tmp_path, monkeypatch):
+    """A run lists exactly what it wrote: a file saved into the folder while it runs, or
+    one whose modification time lies in the future, is the user's and survives reruns;
+    so does a run output the user edited afterwards."""
+    import frictionlab.identification.api as id_api
+
+    out = tmp_path / "run"
+    _earlier_run(out)
+    future = out / "future.txt"
+    future.write_text("precious")
+    os.utime(future, (time.time() + 86400, time.time() + 86400))
+
+    def user_saves_then_interrupt(*a, **k):
+        (out / "during.txt").write_text("notes taken during the run")
+        (out / "logs" / "copy.md").write_text("a copy")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(id_api, "identify", user_saves_then_interrupt)
+    assert main(["run", "--quick", "--out", str(out)]) == 130
+    status = json.loads((out / "run-status.json").read_text())
+    listed = set(status["files"])
+    assert "logs/identification/steady_state.csv" in listed
+    assert not {"during.txt", "logs/copy.md", "future.txt", "notes.txt"} & listed
+    edited = out / "logs" / "identification" / "steady_state.csv"
+    edited.write_text(edited.read_text() + "\n")  # the user edits a run output
+    assert main(["run", "--quick", "--out", str(out)]) == 130
+    for rel in ("during.txt", "logs/copy.md", "future.txt", "notes.txt"):
+        assert (out / rel).exists(), rel
+    # the edited output was not removed by the clean-up (this run then rewrote it)
+    assert edited.exists()
+
+
+def test_sigterm_cleans_up_like_ctrl_c(tmp_path):
+    """``kill``/``timeout`` send SIGTERM: the temporary build folder is removed and the
+    command exits 143 with one line (a fake compiler that sleeps keeps it busy)."""
+    import signal
+    import subprocess
+    import sys
+
+    slow_cc = tmp_path / "slowcc"
+    slow_cc.write_text("#!/bin/sh\nsleep 30\n")
+    slow_cc.chmod(0o755)
+    out = tmp_path / "b"
+    env = dict(os.environ, CC=str(slow_cc), FRICTIONLAB_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "frictionlab.cli", "codegen", "--out",
+                             str(out)], env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not any(p.name.startswith(".b.") for p in
+                                             tmp_path.iterdir()):
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err
+    assert not [p.name for p in tmp_path.iterdir() if ".frictionlab-tmp-" in p.name]
+
+
+def test_malformed_estimate_files_are_clear_errors(tmp_path, capsys):
+    log = tmp_path / "d.csv"
+    assert main(["simulate", "--scenario", "coast_down", "--out", str(log)]) == 0
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(b"\xff\xfe\x00garbage")
+    assert main(["evaluate", str(bad), "--log", str(log)]) == 2
+    assert "not UTF-8" in capsys.readouterr().err
+    huge = tmp_path / "huge.csv"
+    huge.write_text("t,mu_hat,alpha_f_hat,mode,mu_lower\n\"" + "x" * 200_000 + "\"\n")
+    assert main(["evaluate", str(huge), "--log", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert "not an estimate file" in err and "Traceback" not in err
+
+
+def test_bad_run_settings_are_refused_before_the_folder_is_touched(tmp_path, capsys):
+    from frictionlab.config import resolve_config
+
+    text = resolve_config("quick", "run").read_text()
+    bad = tmp_path / "bad-run.yaml"
+    bad.write_text(text.replace("evaluation_scenarios: [daily_driving, lateral_excitation]",
+                                "evaluation_scenarios: [daily_driving, nosuch]"))
+    out = tmp_path / "run"
+    t0 = time.perf_counter()
+    assert main(["run", "--run-config", str(bad), "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 10.0  # no stage ran
+    assert "unknown scenario 'nosuch'" in capsys.readouterr().err
+    assert not out.exists()

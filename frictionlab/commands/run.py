@@ -52,6 +52,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"frictionlab run: error: run failed in stage {stage}: {text} "
               f"(status in {Path(args.out) / RUN_STATUS})", file=sys.stderr)
         return 1 if isinstance(exc, (FrictionlabFailure, OSError)) else 2
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM (frictionlab.cli): say where
+        stage = getattr(exc, "run_stage", None)
+        if stage is None:
+            raise
+        print(f"frictionlab run: interrupted in stage {stage} (status in "
+              f"{Path(args.out) / RUN_STATUS})", file=sys.stderr)
+        return 143 if type(exc).__name__ == "Terminated" else 130
     print(f"\n{'method':14s} {'mean err':>9s} {'max err':>8s} {'mean delay':>11s}"
           f" {'max delay':>10s} {'untracked':>10s}")
     for m, s in res.summary.items():

@@ -37,6 +37,7 @@ This module imports nothing of frictionlab but :mod:`frictionlab.errors` and
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import json
 import os
 import re
@@ -67,6 +68,7 @@ __all__ = [
     "make_temp_dir",
     "owner_kind",
     "prepare_output_folder",
+    "recording_writes",
     "read_marker",
     "refuse_foreign_file",
     "refuse_output_is_input",
@@ -210,12 +212,35 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         if mode is not None:
             os.chmod(tmp, mode)
         os.replace(tmp, target)
+        for written in _RECORDERS.get():
+            written.append(target)
     except OSError as exc:
         _unlink(tmp)
         raise _with_target(exc, target) from None
     except BaseException:
         _unlink(tmp)
         raise
+
+
+_RECORDERS: contextvars.ContextVar[tuple[list[Path], ...]] = contextvars.ContextVar(
+    "frictionlab_write_recorders", default=())
+"""The lists that :func:`recording_writes` blocks in progress collect written paths in."""
+
+
+@contextlib.contextmanager
+def recording_writes() -> Iterator[list[Path]]:
+    """Collect the path of every file :func:`atomic_file` completes inside the block.
+
+    A run folder uses it to know exactly which files the run wrote (and may remove at
+    the next run), instead of guessing from modification times, which would also catch
+    a file the user saved into the folder meanwhile.  Per context (thread, task).
+    """
+    written: list[Path] = []
+    token = _RECORDERS.set((*_RECORDERS.get(), written))
+    try:
+        yield written
+    finally:
+        _RECORDERS.reset(token)
 
 
 @contextlib.contextmanager
@@ -255,6 +280,8 @@ def atomic_file(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str
         if old_mode is not None:
             os.chmod(tmp, old_mode)
         os.replace(tmp, target)
+        for written in _RECORDERS.get():
+            written.append(target)
     except OSError as exc:
         _close_quietly(fh, fd)
         _unlink(tmp)
