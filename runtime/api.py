@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from frictionlab.errors import UserInputError
+from frictionlab.io.validation import check_time_base
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build
 from frictionlab.runtime.ekf import EKFSettings
@@ -134,6 +135,9 @@ def run_inputs(log: Mapping[str, np.ndarray], quality, method: str, rate: float)
                for k, v in log.items()}
     meas, has_w, has_dd = measurement_matrix(log)
     t = np.asarray(log["t"], dtype=float)
+    # the CLI checks this on reading; a log handed over in code gets the same check (t in
+    # ms or h would otherwise give mu_hat = mu_max and open_loop everywhere, silently)
+    check_time_base(t, getattr(log, "source", None))
     dt = sample_intervals(t, 1.0 / rate)
     flags = np.tile(method_flags(method, has_w, has_dd), (len(t), 1))
     if hold is not None:

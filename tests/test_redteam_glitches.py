@@ -246,3 +246,15 @@ def test_the_real_track_log_keeps_its_data_and_loses_its_glitch():
     i = int(np.argmin(np.abs(log["t"] - 671.67)))
     assert "delta" in rejected_channels(res.rejected[i])
     assert sum(res.rejection_counts().values()) <= 5e-4 * n  # measured 6 of 55 001
+
+
+def test_a_log_in_milliseconds_is_refused_by_the_library_too(setup, simulated):
+    """The CLI checks the time base on reading; ``Estimator.run`` on columns handed over
+    in code does the same instead of estimating mu_max, open loop, everywhere."""
+    from frictionlab.errors import UserInputError
+
+    _, gated, _ = setup
+    log = _log(simulated, "daily_driving")
+    log["t"] = log["t"] * 1000.0
+    with pytest.raises(UserInputError, match="milliseconds"):
+        gated.run(log)
