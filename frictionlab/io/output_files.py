@@ -378,11 +378,18 @@ def check_output_folder(path: str | os.PathLike[str], kind: str, *,
             f"{option} {folder}: is a frictionlab {found} folder, not a {kind} folder; "
             f"choose another folder")
     if _visible_entries(folder):
+        sub = {"run": "frictionlab-out"}.get(kind, kind)
+        suggestion = folder / sub if folder.name != sub else folder.with_name(f"{sub}-2")
+        older = ""
+        if kind == "run" and (folder / "summary.json").is_file() and (
+                folder / "report.md").is_file():
+            older = (" (it looks like the run folder of an older frictionlab, which wrote no "
+                     "marker: delete it, or move away what you keep, to run into it again)")
         raise OutputFolderError(
             f"{option} {folder}: the folder is not empty and was not created by "
-            f"frictionlab (no {MARKER} marker); frictionlab never writes into or "
+            f"frictionlab (no {MARKER} marker){older}; frictionlab never writes into or "
             f"deletes from such a folder: choose a new or empty folder, e.g. "
-            f"{option} {folder / {'run': 'frictionlab-out'}.get(kind, kind)}")
+            f"{option} {suggestion}")
     return False
 
 
