@@ -31,6 +31,36 @@ MIN_CLUSTERS = 6
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
+STALL_STATUSES = ("Search_Direction_Becomes_Too_Small", "Maximum_Iterations_Exceeded")
+"""IPOPT stops that still count as converged when the point is stationary
+(:func:`stationary`): a fit warm-started at its optimum (the errors-in-variables stage)
+can have a step below machine precision before the tight ``tol`` is met."""
+
+STATIONARITY_TOL = 1e-8
+"""Relative first-order optimality of a least-squares stop accepted by :func:`stationary`:
+``max |J^T r|`` over the free variables, relative to ``max |J| * max |r|``."""
+
+
+def stationary(J: np.ndarray, r: np.ndarray, x: np.ndarray, lbx: np.ndarray,  # noqa: N803
+               ubx: np.ndarray, tol: float = STATIONARITY_TOL) -> bool:
+    """True if ``x`` is a first-order stationary point of ``0.5 |r|^2`` within bounds.
+
+    The gradient ``J^T r`` must vanish (relative to ``max|J| max|r|``, to ``tol``) in every
+    variable not held at a bound in the direction the gradient pushes it.
+    """
+    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r)) and np.all(np.isfinite(x))):
+        return False
+    grad = J.T @ r
+    lo_ok, hi_ok = np.isfinite(lbx), np.isfinite(ubx)
+    lo = np.where(lo_ok, lbx, 0.0)
+    hi = np.where(hi_ok, ubx, 0.0)
+    at_lower = lo_ok & (x <= lo + 1e-12 * (1.0 + np.abs(lo))) & (grad > 0.0)
+    at_upper = hi_ok & (x >= hi - 1e-12 * (1.0 + np.abs(hi))) & (grad < 0.0)
+    free = ~(at_lower | at_upper)
+    scale = max(float(np.max(np.abs(J), initial=0.0)) * float(np.max(np.abs(r), initial=0.0)),
+                1e-300)
+    return bool(np.max(np.abs(grad[free]), initial=0.0) <= tol * scale)
+
 
 HESSIANS = ("gauss-newton", "exact", "limited-memory")
 """Hessian choices of :class:`LeastSquaresProblem`."""
@@ -215,6 +245,10 @@ class LeastSquaresProblem:
         xs = np.asarray(sol["x"]).ravel()
         res = self.residuals(xs, p)
         success = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(xs)))
+        if not success and status in STALL_STATUSES and not self.n_g and stationary(
+                self.jacobian(xs, p), res, xs, np.asarray(lbx, float), np.asarray(ubx, float)):
+            log.debug("%s: %s at a stationary point: accepted", self.name, status)
+            success = True
         log.debug("%s: %s after %d iterations, cost %.6g", self.name, status, iters,
                   0.5 * res @ res)
         if not success and raise_on_failure:
