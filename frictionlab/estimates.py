@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from frictionlab.errors import UserInputError
-from frictionlab.output_files import atomic_file
+from frictionlab.io.output_files import atomic_file
 from frictionlab.runtime.api import EstimateResult
 from frictionlab.runtime.modes import MODES
 

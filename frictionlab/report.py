@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from frictionlab import __version__
-from frictionlab.output_files import write_text_atomic
+from frictionlab.io.output_files import write_text_atomic
 from frictionlab.plots import save_figure
 from frictionlab.runtime.modes import MODES
 

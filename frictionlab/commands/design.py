@@ -11,7 +11,7 @@ from frictionlab.design.pipeline import run_design
 from frictionlab.design.search import SearchProgress
 from frictionlab.design.settings import DesignSettings
 from frictionlab.errors import UserInputError
-from frictionlab.output_files import (
+from frictionlab.io.output_files import (
     check_output_folder,
     prepare_output_folder,
     refuse_foreign_file,

@@ -9,8 +9,8 @@ import warnings
 
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.estimates import is_estimate_file, write_estimate
-from frictionlab.ingest import load_measurements
-from frictionlab.output_files import refuse_foreign_file, refuse_output_is_input
+from frictionlab.io.ingest import load_measurements
+from frictionlab.io.output_files import refuse_foreign_file, refuse_output_is_input
 from frictionlab.runtime.api import METHODS, create_estimator
 from frictionlab.runtime.modes import MODES
 from frictionlab.settings_files import load_ekf_settings, load_estimator_settings

@@ -11,15 +11,15 @@ from frictionlab.config import load_vehicle
 from frictionlab.errors import UserInputError
 from frictionlab.estimates import read_estimate
 from frictionlab.evaluation import evaluate
-from frictionlab.ingest import load_measurements
-from frictionlab.logs import check_log_path, read_log
-from frictionlab.output_files import (
+from frictionlab.io.ingest import load_measurements
+from frictionlab.io.output_files import (
     refuse_foreign_file,
     refuse_output_is_input,
     sign_json,
     signed_json,
     write_text_atomic,
 )
+from frictionlab.logs import check_log_path, read_log
 from frictionlab.runtime.modes import MODES
 
 METRICS_KIND = "evaluation"

@@ -9,13 +9,13 @@ from pathlib import Path
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
 from frictionlab.errors import UserInputError
-from frictionlab.ingest import gap_free_log
-from frictionlab.logs import read_log
-from frictionlab.output_files import (
+from frictionlab.io.ingest import gap_free_log
+from frictionlab.io.output_files import (
     check_output_folder,
     prepare_output_folder,
     refuse_output_is_input,
 )
+from frictionlab.logs import read_log
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

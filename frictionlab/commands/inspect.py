@@ -8,7 +8,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from frictionlab.ingest import IngestResult, load_measurements
+from frictionlab.io.ingest import IngestResult, load_measurements
 from frictionlab.logs import log_header
 from frictionlab.models.signals import REQUIREMENTS
 
@@ -39,7 +39,7 @@ class Inspection:
 
 def _file_channels(path: Path) -> list[str]:
     if path.suffix.lower() in (".mf4", ".mdf"):
-        from frictionlab.mdf import channel_names
+        from frictionlab.io.mdf import channel_names
 
         return channel_names(path)
     return log_header(path)

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from frictionlab.config import load_vehicle
 from frictionlab.errors import UserInputError
+from frictionlab.io.output_files import refuse_foreign_file, refuse_output_is_input
 from frictionlab.logs import write_log
-from frictionlab.output_files import refuse_foreign_file, refuse_output_is_input
 from frictionlab.simulator.api import is_simulated_log, load_simulator_settings, simulate
 from frictionlab.simulator.scenarios import scenario_descriptions
 
