@@ -25,3 +25,14 @@ def truth_log(scenario: str, seed: int = 1) -> Log:
     settings = load_simulator_settings()
     settings = replace(settings, sensors=replace(settings.sensors, seed=seed))
     return Log.from_columns(dict(simulate(veh, scenario, settings).log))
+
+
+@cache
+def vx_noise_only_log(scenario: str = "steady_state", seed: int = 2) -> Log:
+    """A simulated ``test_truth`` log with sensor noise on ``vx`` only (the channel whose
+    noise biases the tire fit's cp/l split: the errors-in-variables cases)."""
+    settings = load_simulator_settings()
+    noise = replace(settings.sensors.noise, **{
+        f: 0.0 for f in settings.sensors.noise.__dataclass_fields__ if f != "vx"})
+    settings = replace(settings, sensors=replace(settings.sensors, seed=seed, noise=noise))
+    return Log.from_columns(dict(simulate(load_vehicle(TRUTH), scenario, settings).log))

@@ -27,3 +27,11 @@ def inputs(gains: str = GAINS) -> BuildInputs:
 def build_dir(root: str, gains: str = GAINS) -> Path:
     """Build (or reuse) the estimator for `gains` in ``root/build-<gains>`` (once per root)."""
     return ensure_build(inputs(gains), Path(root) / f"build-{gains}").folder
+
+
+@cache
+def ekf_setup():
+    """``(vehicle, estimator settings, EKF settings)`` of the EKF tests (packaged defaults)."""
+    from frictionlab.settings_files import load_ekf_settings
+
+    return load_vehicle("jaguar_s_type"), load_estimator_settings(None), load_ekf_settings()

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import csv
 import warnings
-from functools import cache
 
 import numpy as np
 import pytest
+from runtime_support import ekf_setup
 
 from frictionlab.cli import main
-from frictionlab.commands.codegen import load_estimator_settings
-from frictionlab.config import load_gains, load_vehicle
+from frictionlab.config import load_gains
 from frictionlab.errors import UserInputError
 from frictionlab.estimates import ESTIMATE_COLUMNS, read_estimate
 from frictionlab.evaluation import evaluate_patches
@@ -29,14 +28,11 @@ from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES, b
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
 from frictionlab.runtime.preprocess import FILTER_NAMES
 from frictionlab.runtime.stability import choose_substeps
-from frictionlab.settings_files import load_ekf_settings
 
 SCENARIOS = ("daily_driving", "lateral_excitation")
 
 
-@cache
-def _setup():
-    return load_vehicle("jaguar_s_type"), load_estimator_settings(None), load_ekf_settings()
+_setup = ekf_setup
 
 
 @pytest.fixture(scope="module")

@@ -6,13 +6,13 @@ import json
 import shutil
 import subprocess
 from dataclasses import replace
-from functools import cache
 
 import numpy as np
 import pytest
+from runtime_support import ekf_setup
 
 from frictionlab.cli import main
-from frictionlab.config import load_gains, load_vehicle
+from frictionlab.config import load_gains
 from frictionlab.errors import FrictionlabFailure
 from frictionlab.estimates import read_estimate
 from frictionlab.logs import write_log
@@ -29,14 +29,11 @@ from frictionlab.runtime.codegen import BuildInputs
 from frictionlab.runtime.ekf import memory_names
 from frictionlab.runtime.gate import gate_memory_names
 from frictionlab.runtime.step import StepSpec, build_step_for
-from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
 
 SCENARIOS = ("daily_driving", "lateral_excitation")
 
 
-@cache
-def _setup():
-    return load_vehicle("jaguar_s_type"), load_estimator_settings(None), load_ekf_settings()
+_setup = ekf_setup
 
 
 @pytest.fixture(scope="module")

@@ -128,17 +128,13 @@ def test_fit_removes_the_slip_noise_bias_of_l():
     measured); with it |z| < 2 (measured -0.3, +1.1, +0.3)."""
     from dataclasses import replace
 
+    from identification_support import vx_noise_only_log
+
     from frictionlab.config import load_dataclass, resolve_config
     from frictionlab.identification.api import identify
     from frictionlab.identification.settings import IdentificationSettings
-    from frictionlab.logs import Log
-    from frictionlab.simulator.api import load_simulator_settings, simulate
 
-    sim = load_simulator_settings()
-    noise = replace(sim.sensors.noise, **{f: 0.0 for f in sim.sensors.noise.__dataclass_fields__
-                                         if f != "vx"})
-    sim = replace(sim, sensors=replace(sim.sensors, seed=2, noise=noise))
-    lg = Log.from_columns(dict(simulate(VEH, "steady_state", sim).log))
+    lg = vx_noise_only_log("steady_state", seed=2)
     s = load_dataclass(resolve_config("default", "identification"), IdentificationSettings)
     s = replace(s, tire=replace(s.tire, load_lag=0.08))
     base = load_vehicle("jaguar_s_type")

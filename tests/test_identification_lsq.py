@@ -59,23 +59,19 @@ def test_the_eiv_fit_converges_under_a_rounding_perturbation(monkeypatch):
     with Search_Direction_Becomes_Too_Small there, which used to fail the whole fit."""
     from dataclasses import replace
 
+    from identification_support import vx_noise_only_log
+
     import frictionlab.identification.preprocess as pre
     import frictionlab.identification.tire as tire
     from frictionlab.config import load_dataclass, load_vehicle, resolve_config
     from frictionlab.identification.api import identify
     from frictionlab.identification.settings import IdentificationSettings
-    from frictionlab.logs import Log
-    from frictionlab.simulator.api import load_simulator_settings, simulate
 
     original = pre.wheel_loads
     monkeypatch.setattr(tire, "wheel_loads", lambda *a: {
         k: v * (1.0 + 1e-12) for k, v in original(*a).items()})
     truth = load_vehicle("test_truth")
-    sim = load_simulator_settings()
-    noise = replace(sim.sensors.noise, **{f: 0.0 for f in sim.sensors.noise.__dataclass_fields__
-                                         if f != "vx"})
-    sim = replace(sim, sensors=replace(sim.sensors, seed=2, noise=noise))
-    lg = Log.from_columns(dict(simulate(truth, "steady_state", sim).log))
+    lg = vx_noise_only_log("steady_state", seed=2)
     s = load_dataclass(resolve_config("default", "identification"), IdentificationSettings)
     s = replace(s, tire=replace(s.tire, load_lag=0.08))
     res = identify([lg], load_vehicle("jaguar_s_type"), s, only="tire")

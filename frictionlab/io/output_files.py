@@ -209,11 +209,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     os.close(fd)
     try:
         yield tmp
-        if mode is not None:
-            os.chmod(tmp, mode)
-        os.replace(tmp, target)
-        for written in _RECORDERS.get():
-            written.append(target)
+        _publish(tmp, target, mode)
     except OSError as exc:
         _unlink(tmp)
         raise _with_target(exc, target) from None
@@ -277,11 +273,7 @@ def atomic_file(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str
         if fsync:
             os.fsync(fh.fileno())
         fh.close()
-        if old_mode is not None:
-            os.chmod(tmp, old_mode)
-        os.replace(tmp, target)
-        for written in _RECORDERS.get():
-            written.append(target)
+        _publish(tmp, target, old_mode)
     except OSError as exc:
         _close_quietly(fh, fd)
         _unlink(tmp)
@@ -290,6 +282,16 @@ def atomic_file(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str
         _close_quietly(fh, fd)
         _unlink(tmp)
         raise
+
+
+def _publish(tmp: Path, target: Path, mode: int | None) -> None:
+    """Give the finished temporary file its mode, rename it over ``target`` and tell the
+    :func:`recording_writes` blocks in progress."""
+    if mode is not None:
+        os.chmod(tmp, mode)
+    os.replace(tmp, target)
+    for written in _RECORDERS.get():
+        written.append(target)
 
 
 def _close_quietly(fh, fd: int) -> None:
