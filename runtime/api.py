@@ -51,6 +51,9 @@ class EstimateResult:
     (:func:`frictionlab.runtime.gate.rejected_channels`); None for files without it."""
     mu_std: np.ndarray | None = None
     """Standard deviation of ``mu_hat`` [-] per sample; None for files without it."""
+    beta_hat: np.ndarray | None = None
+    """Body sideslip angle ``atan(vy / vx)`` at the centre of gravity [rad], ISO sign
+    (positive when the velocity points to the vehicle's left); None for files without it."""
 
     def rejection_counts(self) -> dict[str, int]:
         """Samples replaced by the glitch gate, per channel (only channels with any)."""

@@ -67,7 +67,7 @@ def test_estimate_cli_writes_the_pinned_file(lib, tmp_path):
     assert main(["estimate", str(log), "--gains", "designed_jaguar_s_type", "--lib", str(lib),
                  "--out", str(est)]) == 0
     header = est.read_text().splitlines()[0]
-    assert tuple(header.split(",")) == ESTIMATE_COLUMNS + ("rejected", "mu_std")
+    assert tuple(header.split(",")) == ESTIMATE_COLUMNS + ("rejected", "mu_std", "beta_hat")
     res = read_estimate(est)
     assert len(res.t) == 6001 and np.all(np.isfinite(res.mu_hat))
     # mu_std: positive, and never above the std of a uniform mu over [mu_min, mu_max]
