@@ -33,8 +33,11 @@ __all__ = [
     "GROUPS",
     "REQUIREMENTS",
     "USES",
+    "METHOD_SENSORS",
     "Channel",
+    "SensorNeeds",
     "channel",
+    "missing_for",
     "required_columns",
 ]
 
@@ -225,6 +228,62 @@ REQUIREMENTS: Mapping[str, tuple[str, ...]] = MappingProxyType(
 
 USES: tuple[str, ...] = tuple(REQUIREMENTS)
 """Known uses, in the order :meth:`frictionlab.logs.Log.available_uses` reports them."""
+
+
+@dataclass(frozen=True)
+class SensorNeeds:
+    """What one estimation method needs from a log.
+
+    Attributes
+    ----------
+    required : columns without which the method cannot run at all
+    optional : columns it uses when present, each with what it adds (or what is lost
+        without it)
+    """
+
+    required: tuple[str, ...]
+    optional: Mapping[str, str]
+
+
+_BODY_MOTION = ("t", "vx", "ax", "ay", "r", "delta")
+_WHEELS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
+_TORQUES_ADD = ("the aligning-moment estimators (Eq. 5 sensor, Eq. 21 observer and the "
+                "aligning-moment peak, Table 3 rows 1-2); without them the lateral channel "
+                "is the force-only estimator (Eq. 38)")
+_WHEELS_ADD = "the longitudinal estimators (Eqs. 30 and 33, Table 3 rows 3-4) and slip ratios"
+
+METHOD_SENSORS: Mapping[str, SensorNeeds] = MappingProxyType({
+    "integrated": SensorNeeds(_BODY_MOTION, MappingProxyType({
+        "tau_s": _TORQUES_ADD, "tau_m": _TORQUES_ADD,
+        **{w: _WHEELS_ADD for w in _WHEELS},
+        "delta_dot": "a measured steer rate (else differentiated from delta)",
+        "grade": "road grade in the longitudinal force balance"})),
+    "lateral": SensorNeeds((*_BODY_MOTION, "tau_s", "tau_m"), MappingProxyType({
+        **{w: "measured slip ratios in the combined-slip lateral model" for w in _WHEELS},
+        "delta_dot": "a measured steer rate (else differentiated from delta)"})),
+    "force": SensorNeeds(_BODY_MOTION, MappingProxyType({
+        **{w: "measured slip ratios in the combined-slip lateral model" for w in _WHEELS},
+        "delta_dot": "a measured steer rate (else differentiated from delta)"})),
+    "longitudinal": SensorNeeds(("t", "vx", "ax", *_WHEELS), MappingProxyType({
+        "grade": "road grade in the longitudinal force balance"})),
+    "ekf": SensorNeeds(_BODY_MOTION, MappingProxyType({
+        "tau_s": "the aligning-moment measurement (Eq. 5); without it the EKF measures "
+                 "Iz r_dot instead (force-only, Eq. 38)",
+        "tau_m": "the aligning-moment measurement (Eq. 5); without it the EKF measures "
+                 "Iz r_dot instead (force-only, Eq. 38)",
+        **{w: "measured slip ratios in the combined-slip lateral model" for w in _WHEELS},
+        "delta_dot": "a measured steer rate (else differentiated from delta)"})),
+})
+"""The sensor table: per estimation method (``frictionlab estimate --method``), the
+columns it requires and the ones it uses when present.  ``inspect``, ``estimate`` and
+``docs/log-format.md`` all read this one table."""
+
+
+def missing_for(method: str, columns: Iterable[str]) -> tuple[str, ...]:
+    """Required columns of `method` (:data:`METHOD_SENSORS`) that `columns` lacks, in
+    canonical order."""
+    have = set(columns)
+    return tuple(c for c in METHOD_SENSORS[method].required if c not in have)
 
 
 def required_columns(uses: str | Iterable[str]) -> tuple[str, ...]:
