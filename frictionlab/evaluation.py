@@ -269,3 +269,60 @@ def evaluate(t, mu_hat, modes: Sequence[str], log: Mapping[str, np.ndarray], a: 
             coverage = float(np.mean(inside[excited]))
     return Evaluation(tuple(patches), sse, float(np.mean(delays)) if delays else None,
                       untracked, occ, valid, rmse, rmse_corner, coverage, share)
+
+
+@dataclass(frozen=True)
+class SideslipScores:
+    """Slip-angle and body-sideslip errors against a log's ``vy_ref`` [rad].
+
+    ``None`` where the estimate or the geometry needed is missing; ``*_cornering`` over
+    samples with ``|ay| >`` :data:`ALPHA_RMS_MIN_AY`; all over samples with ``vx > 3 m/s``.
+    """
+
+    samples: int
+    beta_rmse: float | None
+    beta_rmse_cornering: float | None
+    alpha_f_rmse: float | None
+    alpha_f_rmse_cornering: float | None
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def sideslip_scores(log: Mapping[str, np.ndarray], alpha_f_hat=None, beta_hat=None,
+                    a: float | None = None) -> SideslipScores:
+    """Score ``beta_hat`` against ``atan(vy_ref / vx)`` and ``alpha_f_hat`` against the
+    slip angle of Eq. 2 from ``vy_ref`` (needs the CG-to-front-axle distance ``a`` [m]).
+
+    No ``mu_ref`` is needed: a real log with a GPS/INS sideslip reference has none.
+
+    Raises
+    ------
+    UserInputError
+        The log has no ``vy_ref`` (with ``vx``, ``r``, ``delta``), or the lengths differ.
+    """
+    need = {"vy_ref", "vx", "r", "delta"}
+    if not need <= set(log):
+        raise UserInputError("the log has no vy_ref (with vx, r, delta): no sideslip "
+                             "reference to score against")
+    vx, vy = np.asarray(log["vx"], dtype=float), np.asarray(log["vy_ref"], dtype=float)
+    moving = np.isfinite(vy) & (vx > 3.0)
+    corner = moving & (np.abs(np.asarray(log["ay"], dtype=float)) > ALPHA_RMS_MIN_AY) \
+        if "ay" in log else np.zeros_like(moving)
+
+    def rms(err, mask):
+        if err is None or not mask.any():
+            return None
+        if len(err) != len(vx):
+            raise UserInputError(f"the estimate has {len(err)} samples, the log {len(vx)}")
+        return float(np.sqrt(np.mean(err[mask] ** 2)))
+
+    beta_err = None if beta_hat is None else np.asarray(beta_hat) - np.arctan2(vy, vx)
+    alpha_err = None
+    if alpha_f_hat is not None and a is not None:
+        ref = np.asarray(slip_angles(vy, np.asarray(log["r"]), vx, np.asarray(log["delta"]),
+                                     a, 0.0)[0]).ravel()
+        alpha_err = np.asarray(alpha_f_hat) - ref
+    return SideslipScores(int(moving.sum()), rms(beta_err, moving), rms(beta_err, corner),
+                          rms(alpha_err, moving), rms(alpha_err, corner))
+

@@ -71,13 +71,14 @@ class FilterBank:
         dict
             ``delta`` [rad], ``delta_dot`` [rad/s], ``delta_ddot`` [rad/s^2] (from the
             logged ``delta_dot`` when ``has_delta_dot``, else from ``delta``), ``tau_drv``
-            (driver + assist) [N m], ``r`` [rad/s], ``ay`` [m/s^2].
+            (driver + assist) [N m], ``r`` [rad/s], ``r_dot`` (the filter's derivative
+            of ``r``) [rad/s^2], ``ay`` [m/s^2].
         """
-        d1, d2, e1, e2, t1, _t2, r1, _r2, y1, _y2 = ca.vertsplit(x)
+        d1, d2, e1, e2, t1, _t2, r1, r2, y1, _y2 = ca.vertsplit(x)
         d2_dot = svf_rhs(d1, d2, m_["delta"], self.wn, self.zeta)[1]
         return {"delta": d1, "delta_dot": ca.if_else(has_delta_dot, e1, d2),
                 "delta_ddot": ca.if_else(has_delta_dot, e2, d2_dot), "tau_drv": t1,
-                "r": r1, "ay": y1}
+                "r": r1, "r_dot": r2, "ay": y1}
 
 
 def filtered_aligning_moment(st: SteeringParameters, sig: dict):

@@ -18,7 +18,11 @@ import numpy as np
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.longitudinal import stiffness_from_mu
 from frictionlab.models.parameters import VehicleParameters
-from frictionlab.models.vehicle import front_slip_angle_rate, rear_slip_angle
+from frictionlab.models.vehicle import (
+    four_wheel_yaw_moment,
+    front_slip_angle_rate,
+    rear_slip_angle,
+)
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,23 @@ def wheel_loads(veh: VehicleParameters, ax, ay, load_transfer: bool) -> tuple:
     return tuple(_floor(fz, lo) for fz, lo in zip(loads, floors, strict=True))
 
 
+def _wheel_forces(alpha_f, mu, vx, r, delta, wheels: WheelInputs, veh: VehicleParameters):
+    """Per-wheel combined-slip Brush forces ``(fl, fr, rl, rr)``, each ``(Fx, Fy, tau_a)``,
+    and the axle forces ``(Fyf, Fyr)`` [N] (Eqs. 34-36)."""
+    smap = veh.longitudinal.stiffness_map
+    C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
+    alpha_r = rear_slip_angle(alpha_f, r, vx, delta, veh.a, veh.b)
+    cp, l = veh.tire.cp, veh.tire.l  # noqa: E741
+    k, fz = wheels.kappa, wheels.Fz
+    fl = brush_combined_slip(k[0], alpha_f, mu, fz[0], cp, l, C_kappa)
+    fr = brush_combined_slip(k[1], alpha_f, mu, fz[1], cp, l, C_kappa)
+    rl = brush_combined_slip(k[2], alpha_r, mu, fz[2], cp, l, C_kappa)
+    rr = brush_combined_slip(k[3], alpha_r, mu, fz[3], cp, l, C_kappa)
+    Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
+    Fyr = rl[1] + rr[1]  # noqa: N806
+    return (fl, fr, rl, rr), Fyf, Fyr
+
+
 def lateral_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,
                   veh: VehicleParameters):
     """``(f, h)`` of the combined-slip observer (Eqs. 34-36).
@@ -80,19 +101,25 @@ def lateral_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,
     f : d alpha_f / dt [rad/s] (Eq. 36 without the correction terms)
     h : vertcat(Fyf + Fyr [N], tau_a,tot [N m]) -- compared with (m ay, tau_a,tot)
     """
-    smap = veh.longitudinal.stiffness_map
-    C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
-    alpha_r = rear_slip_angle(alpha_f, r, vx, delta, veh.a, veh.b)
-    cp, l = veh.tire.cp, veh.tire.l  # noqa: E741
-    k, fz = wheels.kappa, wheels.Fz
-    fl = brush_combined_slip(k[0], alpha_f, mu, fz[0], cp, l, C_kappa)
-    fr = brush_combined_slip(k[1], alpha_f, mu, fz[1], cp, l, C_kappa)
-    rl = brush_combined_slip(k[2], alpha_r, mu, fz[2], cp, l, C_kappa)
-    rr = brush_combined_slip(k[3], alpha_r, mu, fz[3], cp, l, C_kappa)
-    Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
-    Fyr = rl[1] + rr[1]  # noqa: N806
+    (fl, fr, rl, rr), Fyf, Fyr = _wheel_forces(alpha_f, mu, vx, r, delta, wheels, veh)  # noqa: N806
     f = front_slip_angle_rate(Fyf, Fyr, vx, r, delta_dot, veh.mass, veh.yaw_inertia,
                               veh.a, veh.b, Fx_left=fl[0] + rl[0], Fx_right=fr[0] + rr[0],
                               w=veh.track)
     return f, ca.vertcat(Fyf + Fyr, fl[2] + fr[2])
 
+
+def force_measurement_model(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
+                            veh: VehicleParameters):
+    """The force-only measurement model: ``vertcat(Fyf + Fyr [N], M_z [N m])``, compared
+    with ``(m ay, Iz r_dot)`` (Eq. 35 / Eq. 38 read the other way round).
+
+    ``M_z = a Fyf - b Fyr + (w/2)(Fx_right - Fx_left)`` is the yaw moment of the
+    four-wheel bicycle (:func:`~frictionlab.models.vehicle.four_wheel_yaw_moment`).  With
+    the lateral force it measures both axle forces, so a log without steering torques
+    still observes the front and rear slip angles and, at high utilisation, mu.
+    Arguments as for :func:`lateral_model`.
+    """
+    (fl, fr, rl, rr), Fyf, Fyr = _wheel_forces(alpha_f, mu, vx, r, delta, wheels, veh)  # noqa: N806
+    yaw = four_wheel_yaw_moment(Fyf, Fyr, fl[0] + rl[0], fr[0] + rr[0], veh.a, veh.b,
+                                veh.track)
+    return ca.vertcat(Fyf + Fyr, yaw)

@@ -33,6 +33,23 @@ def slip_angles(vy, r, vx, delta, a, b):
     return (vy + a * r) / v - delta, (vy - b * r) / v
 
 
+def body_sideslip(alpha_f, r, vx, delta, a):
+    """Body sideslip angle ``beta = atan(vy / vx)`` at the CG [rad] from the front slip
+    angle (Eq. 2 solved for ``vy``: ``vy / vx = alpha_f + delta - a r / vx``).
+
+    ISO 8855 sign: positive when the CG velocity points to the left of the x axis.
+
+    Parameters
+    ----------
+    alpha_f : front slip angle [rad] (the convention of :func:`slip_angles`)
+    r : yaw rate [rad/s]
+    vx : longitudinal velocity [m/s] (floored by :func:`safe_speed`)
+    delta : front road-wheel steer angle [rad]
+    a : CG to front axle [m]
+    """
+    return ca.atan(alpha_f + delta - a * r / safe_speed(vx))
+
+
 def rear_slip_angle(alpha_f, r, vx, delta, a, b):
     """``alpha_r = alpha_f - (a+b) r / vx + delta`` [rad] (below Eq. 19)."""
     return alpha_f - (a + b) * r / safe_speed(vx) + delta

@@ -21,18 +21,21 @@ import numpy as np
 from frictionlab.errors import UserInputError
 from frictionlab.io.validation import check_time_base
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
+from frictionlab.models.signals import METHOD_SENSORS, missing_for
 from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build
 from frictionlab.runtime.ekf import EKFSettings
 from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.native import NativeEstimator
 from frictionlab.runtime.settings import EstimatorSettings
-from frictionlab.runtime.step import METHODS, StepInputs, StepSpec, step_kind
+from frictionlab.runtime.step import EKF_KINDS, METHODS, StepInputs, StepSpec, step_kind
 
 log = logging.getLogger(__name__)
 
 LATERAL_COLUMNS = ("t", "vx", "ax", "ay", "r", "delta", "tau_s", "tau_m")
+"""The columns of the paper's lateral estimator (method ``lateral``)."""
 WHEEL_COLUMNS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
+TORQUE_COLUMNS = ("tau_s", "tau_m")
 CHUNK = 4096
 """Samples per call of the CasADi batch (``mapaccum``) in the ``casadi`` backend."""
 
@@ -69,30 +72,49 @@ class EstimateResult:
         return [MODES[int(round(m))] for m in self.mode]
 
 
-def method_flags(method: str, has_wheel_speeds: bool, has_delta_dot: bool) -> np.ndarray:
-    """Flag vector (:data:`FLAG_NAMES`) of an estimator variant and the available channels."""
+def method_flags(method: str, has_wheel_speeds: bool, has_delta_dot: bool,
+                 has_torques: bool = True) -> np.ndarray:
+    """Flag vector (:data:`FLAG_NAMES`) of an estimator variant and the available channels.
+
+    Without steering torques the integrated step's aligning-moment estimators (the Eq. 21
+    observer and the aligning-moment peak) are switched off: they would read zeros.
+    """
     if method not in METHODS:
         raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
     on = set(METHODS[method])
+    if not has_torques and step_kind(method) == "integrated":
+        on -= {"enable_lateral", "enable_aligning_peak"}
     vals = {n: float(n in on) for n in FLAG_NAMES}
     vals.update(has_wheel_speeds=float(has_wheel_speeds), has_delta_dot=float(has_delta_dot),
                 reset=0.0, hold=0.0)
     return np.array([vals[n] for n in FLAG_NAMES])
 
 
-def measurement_matrix(log: Mapping[str, np.ndarray]) -> tuple[np.ndarray, bool, bool]:
+def measurement_matrix(log: Mapping[str, np.ndarray], method: str = "integrated"
+                       ) -> tuple[np.ndarray, bool, bool]:
     """``(meas (n, n_meas), has_wheel_speeds, has_delta_dot)`` from canonical log columns.
 
-    Missing optional channels are zero-filled and flagged (no wheel speeds: lateral
-    estimation only, with a warning); a missing lateral channel is an error.
+    The columns `method` requires (:data:`~frictionlab.models.signals.METHOD_SENSORS`)
+    must be present; missing optional channels are zero-filled and flagged (no wheel
+    speeds: no slip ratios and no longitudinal estimators, with a warning for a method
+    that has them).  Zero-filled steering torques are never read: the methods that
+    would read them (``lateral``) require them, the integrated step is run with its
+    aligning-moment estimators switched off (:func:`method_flags`).
+
+    Raises
+    ------
+    UserInputError
+        A required column is missing (named, with the method), or a value is not finite.
     """
-    missing = [c for c in LATERAL_COLUMNS if c not in log]
+    if method not in METHODS:
+        raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+    missing = missing_for(method, log)
     if missing:
-        raise UserInputError(f"the log lacks {missing}: every estimator needs "
-                             f"{list(LATERAL_COLUMNS)}")
+        raise UserInputError(f"the log lacks {list(missing)}: method {method!r} needs "
+                             f"{list(METHOD_SENSORS[method].required)}")
     n = len(log["t"])
     has_w = all(c in log for c in WHEEL_COLUMNS)
-    if not has_w:
+    if not has_w and method in ("integrated", "longitudinal"):
         warnings.warn("no wheel speeds in the log: longitudinal estimators disabled, lateral "
                       "estimation only", stacklevel=2)
     has_dd = "delta_dot" in log
@@ -106,6 +128,49 @@ def measurement_matrix(log: Mapping[str, np.ndarray]) -> tuple[np.ndarray, bool,
     if not np.all(np.isfinite(meas)):
         raise UserInputError("the log has non-finite values; the estimator needs finite inputs")
     return meas, has_w, has_dd
+
+
+def has_torques(columns) -> bool:
+    """Whether a log (its column names) has both steering torques ``tau_s``, ``tau_m``."""
+    cols = set(columns)
+    return all(c in cols for c in TORQUE_COLUMNS)
+
+
+def resolve_method(requested: str | None, columns) -> tuple[str, list[str]]:
+    """The method that runs on a log with these columns, and notices saying why.
+
+    ``None`` (nothing asked for) means ``integrated``.  Without the steering torques the
+    aligning-moment estimators cannot run: ``integrated`` and ``ekf`` then run the
+    force-only EKF (``force``); ``lateral`` (the paper's observer alone) is refused.
+
+    Raises
+    ------
+    UserInputError
+        For an unknown method, or one whose required columns the log lacks (the message
+        names the columns and a method that can run).
+    """
+    method = requested or "integrated"
+    if method not in METHODS:
+        raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+    notices: list[str] = []
+    cols = set(columns)
+    if method in ("integrated", "ekf") and not has_torques(cols):
+        lost = ("" if method == "ekf" or not all(w in cols for w in WHEEL_COLUMNS) else
+                "; the wheel-speed estimators are not part of it (--method longitudinal "
+                "runs them alone)")
+        notices.append(f"no steering torques (tau_s, tau_m) in the log: the aligning-moment "
+                       f"estimators (Eq. 5, Eq. 21) cannot run, so --method {method} runs "
+                       f"the force-only estimator (--method force: EKF on m ay and Iz r_dot, "
+                       f"Eq. 38){lost}")
+        method = "force"
+    missing = missing_for(method, cols)
+    if missing:
+        can = [m for m in METHODS if not missing_for(m, cols)]
+        hint = (f"; methods this log supports: {', '.join(can)}" if can else
+                "; no estimation method can run on it")
+        raise UserInputError(f"missing required column(s) {', '.join(map(repr, missing))} "
+                             f"(needed for --method {method}){hint}")
+    return method, notices
 
 
 def _fill_held(values: np.ndarray, hold: np.ndarray) -> np.ndarray:
@@ -138,13 +203,22 @@ def run_inputs(log: Mapping[str, np.ndarray], quality, method: str, rate: float)
                                  f"a log of {n} samples")
         log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
                for k, v in log.items()}
-    meas, has_w, has_dd = measurement_matrix(log)
+    meas, has_w, has_dd = measurement_matrix(log, method)
+    torques = has_torques(log)
+    if not torques and method == "ekf":
+        raise UserInputError("the log lacks 'tau_s', 'tau_m': the EKF with the aligning-moment "
+                             "measurement needs them; method 'force' measures Iz r_dot instead")
+    if not torques and step_kind(method) == "integrated":
+        warnings.warn("no steering torques (tau_s, tau_m) in the log: the aligning-moment "
+                      "estimators are off, so mu_hat comes from the wheel-speed estimators "
+                      "only; method 'force' estimates mu from the lateral forces",
+                      stacklevel=2)
     t = np.asarray(log["t"], dtype=float)
     # the CLI checks this on reading; a log handed over in code gets the same check (t in
     # ms or h would otherwise give mu_hat = mu_max and open_loop everywhere, silently)
     check_time_base(t, getattr(log, "source", None))
     dt = sample_intervals(t, 1.0 / rate)
-    flags = np.tile(method_flags(method, has_w, has_dd), (len(t), 1))
+    flags = np.tile(method_flags(method, has_w, has_dd, torques), (len(t), 1))
     if hold is not None:
         flags[:, FLAG_NAMES.index("hold")] = hold
         flags[:, FLAG_NAMES.index("reset")] = reset & ~hold
@@ -156,7 +230,8 @@ def estimate_result(t: np.ndarray, out: np.ndarray) -> EstimateResult:
     """An :class:`EstimateResult` from the ``(n, n_out)`` output rows of a step Function
     (:data:`~frictionlab.runtime.layout.OUT_NAMES`)."""
     return EstimateResult(t, out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(),
-                          out[:, 3].copy(), out[:, 4].copy(), out[:, 5].copy())
+                          out[:, 3].copy(), out[:, 4].copy(), out[:, 5].copy(),
+                          out[:, 6].copy())
 
 
 def sample_intervals(t: np.ndarray, nominal: float) -> np.ndarray:
@@ -225,8 +300,9 @@ class Estimator:
         """Run an already built step (``method``: default ``integrated`` or ``ekf`` by the
         step's kind); the C backend generates C from this very Function if it builds."""
         i = step.inputs
+        default = {"ekf_force": "force"}.get(step.kind, step.kind)
         return cls(i.vehicle, i.gains, i.settings, backend, build_dir,
-                   method or step.kind, i.ekf, step=step)
+                   method or default, i.ekf, step=step)
 
     # -- state -------------------------------------------------------------------
     @property
@@ -241,7 +317,7 @@ class Estimator:
     # -- evaluation ----------------------------------------------------------------
     def step(self, meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
         """One sample: ``meas`` in the order of :data:`MEAS_NAMES`, ``dt`` [s]; returns
-        ``(mu_hat, alpha_f_hat, mode, mu_lower, rejected, mu_std)`` (a new array).
+        ``(mu_hat, alpha_f_hat, mode, mu_lower, rejected, mu_std, beta_hat)`` (a new array).
 
         ``flags`` (:data:`FLAG_NAMES`) default to the method's with wheel speeds and
         without a logged ``delta_dot``.
@@ -344,6 +420,8 @@ class EKFEstimator(Estimator):
     ekf : noise covariances (default: the packaged ``estimator/ekf.yaml``)
     backend : ``"casadi"`` (default) or ``"c"``
     build_dir : build folder of the C backend (default: the cache)
+    method : ``"ekf"`` (second measurement: the Eq. 5 aligning moment) or ``"force"``
+        (second measurement: ``Iz r_dot``; no steering torques needed)
 
     Examples
     --------
@@ -354,8 +432,11 @@ class EKFEstimator(Estimator):
 
     def __init__(self, vehicle: VehicleParameters, settings: EstimatorSettings,
                  ekf: EKFSettings | None = None, backend: str = "casadi",
-                 build_dir: str | Path | None = None):
-        super().__init__(vehicle, None, settings, backend, build_dir, "ekf", ekf)
+                 build_dir: str | Path | None = None, method: str = "ekf"):
+        if step_kind(method) not in EKF_KINDS:
+            raise UserInputError(f"method {method!r} is not an EKF (expected 'ekf' or "
+                                 "'force')")
+        super().__init__(vehicle, None, settings, backend, build_dir, method, ekf)
 
     @property
     def ekf(self) -> EKFSettings:
@@ -384,7 +465,7 @@ def create_estimator(vehicle: VehicleParameters, gains: ObserverGains,
     ekf_settings : EKFSettings, optional
         EKF noise covariances (default: the packaged ``estimator/ekf.yaml``).
     """
-    if step_kind(method) == "ekf":
+    if step_kind(method) in EKF_KINDS:
         return EKFEstimator(vehicle, settings, ekf_settings, backend=backend,
-                            build_dir=build_dir)
+                            build_dir=build_dir, method=method)
     return Estimator(vehicle, gains, settings, backend, build_dir, method)

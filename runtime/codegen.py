@@ -229,7 +229,8 @@ int {prefix}_run(long long n, const double* meas, const double* flags, const dou
 """
 
 
-_KIND_TEXT = {"integrated": "the integrated estimator", "ekf": "the EKF baseline"}
+_KIND_TEXT = {"integrated": "the integrated estimator", "ekf": "the EKF baseline",
+              "ekf_force": "the force-only EKF"}
 
 
 def _header_source(prefix: str, kind: str = "integrated") -> str:

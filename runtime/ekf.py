@@ -54,7 +54,7 @@ EKF uses no aligning-moment bound (it would no longer be a plain EKF).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 
 import casadi as ca
@@ -62,12 +62,19 @@ import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.io.yaml_files import load_dataclass
+from frictionlab.models.brush import brush_theta
 from frictionlab.models.casadi_ops import clip
 from frictionlab.models.filters import FILTER_NAMES, FilterBank, filtered_aligning_moment
 from frictionlab.models.integration import rk4
-from frictionlab.models.lateral_plant import WheelInputs, lateral_model, wheel_loads
+from frictionlab.models.lateral_plant import (
+    WheelInputs,
+    force_measurement_model,
+    lateral_model,
+    wheel_loads,
+)
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.parameters import quantity as _num
+from frictionlab.models.vehicle import body_sideslip
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES
 from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
@@ -80,7 +87,7 @@ RK4_GAP_LIMIT = 2.5
 integrated: RK4's stability boundary is 2.78 on the real axis and about 2.6 in the
 direction of the filter's complex poles (damping 0.7)."""
 
-__all__ = ["EKFSettings", "EKFStep", "build_ekf_step", "default_ekf_settings",
+__all__ = ["MEASUREMENTS", "EKFSettings", "EKFStep", "build_ekf_step", "default_ekf_settings",
            "ekf_substeps", "memory_names"]
 
 
@@ -108,6 +115,16 @@ class EKFSettings:
                         le=1e-2)
     p_alpha_max: float = _num("rad^2", "cap of the alpha_f variance", ge=1e-12, le=1.0)
     p_mu_max: float = _num("-", "cap of the mu variance", ge=1e-12, le=10.0)
+    r_yaw_moment: float = field(default=400.0, metadata={
+        "unit": "N m", "doc": "1-sigma error of Iz r_dot vs the model's yaw moment (sensor "
+        "+ model; force-only measurement, method 'force')", "ge": 1e-3, "le": 1e6})
+    slide_cap: float = field(default=0.0, metadata={
+        "unit": "-", "doc": "|alpha_f| is kept below slide_cap times the Brush full-sliding "
+        "angle atan(3 mu_hat Fz / C) (static front load); 0 disables", "ge": 0.0, "le": 100.0})
+    mu_gate: float = field(default=0.0, metadata={
+        "unit": "-", "doc": "normalised front slip |tan alpha_f| theta(mu_hat) below which the "
+        "update leaves mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
+        "disables", "ge": 0.0, "le": 1.0})
 
 
 def default_ekf_settings() -> EKFSettings:
@@ -138,7 +155,7 @@ class EKFStep:
     dt_max : longest interval integrated, ``n_sub RK4_GAP_LIMIT / lambda_max``; a longer
         one is a gap and restarts the filters [s]
     model : ``ekf_model(alpha_f, mu, filt, meas, flags, dt) -> (alpha_next, filt_next,
-        Phi, h, H)``, the pieces the step is made of (for derivative tests)
+        Phi, h, H, y, beta)``, the pieces the step is made of (for derivative tests)
     lambda_max : the fastest continuous pole the sub-steps are chosen for [1/s]
         (:func:`ekf_substeps`; recorded in a C build's manifest)
     """
@@ -198,8 +215,14 @@ def _sym2(p_aa, p_am, p_mm):
     return ca.vertcat(ca.horzcat(p_aa, p_am), ca.horzcat(p_am, p_mm))
 
 
+MEASUREMENTS = ("aligning_moment", "yaw_moment")
+"""The EKF's second measurement: the Eq. 5 aligning moment (needs the steering torques)
+or, force-only, the yaw moment ``Iz r_dot`` (method ``force``)."""
+
+
 def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKFSettings,
-                   n_sub: int | None = None) -> EKFStep:
+                   n_sub: int | None = None,
+                   measurement: str = "aligning_moment") -> EKFStep:
     """Build the EKF step (see the module notes).
 
     Parameters
@@ -209,7 +232,14 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         ``rate``, ``rk4_margin``, ``load_transfer``, ``speed_reference``)
     ekf : noise covariances and covariance guards
     n_sub : RK4 sub-steps per sample (default: :func:`ekf_substeps`)
+    measurement : :data:`MEASUREMENTS`: ``y = (m ay, tau_a,tot)`` with ``h`` from
+        :func:`~frictionlab.models.lateral_plant.lateral_model`, or ``y = (m ay, Iz r_dot)``
+        with ``h`` from :func:`~frictionlab.models.lateral_plant.force_measurement_model`
+        (``r_dot`` is the state-variable filter's derivative of ``r``)
     """
+    if measurement not in MEASUREMENTS:
+        raise UserInputError(f"unknown EKF measurement {measurement!r}; expected one of "
+                             f"{list(MEASUREMENTS)}")
     cfg = settings
     n_auto, lam, _ = ekf_substeps(veh, cfg)
     n_sub = n_auto if n_sub is None else int(n_sub)
@@ -241,14 +271,21 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     z_s = ca.vertcat(a_s, mu_s)
     phi = ca.jacobian(ca.vertcat(s[0], mu_s), z_s)                 # discretised Eq. 36
     sig_s = bank.signals(xf_s, m_, has_dd)
-    _, h_s = lateral_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
-                           sig_s["delta_dot"], wheels, veh)
+    if measurement == "aligning_moment":
+        _, h_s = lateral_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
+                               sig_s["delta_dot"], wheels, veh)
+        y2 = filtered_aligning_moment(veh.steering, sig_s)
+    else:
+        h_s = force_measurement_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
+                                      wheels, veh)
+        y2 = veh.yaw_inertia * sig_s["r_dot"]
     H_s = ca.jacobian(h_s, z_s)  # noqa: N806
-    y_s = ca.vertcat(veh.mass * sig_s["ay"], filtered_aligning_moment(veh.steering, sig_s))
+    y_s = ca.vertcat(veh.mass * sig_s["ay"], y2)
+    beta_s = body_sideslip(a_s, sig_s["r"], m_["vx"], sig_s["delta"], veh.a)
     model = ca.Function("ekf_model", [a_s, mu_s, xf_s, meas_s, flags_s, dt_s],
-                        [s[0], s[1:], phi, h_s, H_s, y_s],
+                        [s[0], s[1:], phi, h_s, H_s, y_s, beta_s],
                         ["alpha_f", "mu", "filt", "meas", "flags", "dt"],
-                        ["alpha_next", "filt_next", "Phi", "h", "H", "y"])
+                        ["alpha_next", "filt_next", "Phi", "h", "H", "y", "beta"])
 
     # ---- the step ---------------------------------------------------------------
     mem = ca.SX.sym("mem", len(names))
@@ -271,24 +308,35 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     pm0 = ca.if_else(fresh, ekf.p0_mu, M["P_mm"])
     P0 = _sym2(pa0, pam0, pm0)  # noqa: N806
 
-    a_pred_v, xf1, phi_v, _, _, _ = model(alpha0, mu0, xf0, meas, flags, dt_c)
+    a_pred_v, xf1, phi_v, _, _, _, _ = model(alpha0, mu0, xf0, meas, flags, dt_c)
     a_pred = ca.if_else(valid, a_pred_v, alpha0)
     Phi = ca.if_else(valid, phi_v, ca.DM.eye(2))  # noqa: N806
     Q = ca.diag(ca.vertcat(ca.if_else(valid, ekf.q_alpha, 0.0), ekf.q_mu)) * dt_c  # noqa: N806
     P1 = ca.mtimes([Phi, P0, Phi.T]) + Q  # noqa: N806
 
     # measurement update at the end of the interval (filters at sample k)
-    _, _, _, h_k, H, y_k = model(a_pred, mu0, xf1, meas, flags, dt_c)  # noqa: N806
-    ay_abs = ca.fabs(m_["ay"])
-    infl = 1.0
-    if ekf.excitation_ay > 0.0:
-        infl = 1.0 + (ekf.excitation_ay / ca.fmax(ay_abs, 1e-3)) ** 2
-    R = ca.diag(ca.vertcat(ekf.r_lateral_force**2, ekf.r_aligning_moment**2 * infl))  # noqa: N806
+    _, _, _, h_k, H, y_k, _ = model(a_pred, mu0, xf1, meas, flags, dt_c)  # noqa: N806
+    if measurement == "aligning_moment":
+        infl = 1.0
+        if ekf.excitation_ay > 0.0:
+            infl = 1.0 + (ekf.excitation_ay / ca.fmax(ca.fabs(m_["ay"]), 1e-3)) ** 2
+        r2 = ekf.r_aligning_moment**2 * infl
+    else:
+        r2 = ekf.r_yaw_moment**2
+    R = ca.diag(ca.vertcat(ekf.r_lateral_force**2, r2))  # noqa: N806
     S = ca.mtimes([H, P1, H.T]) + R  # noqa: N806
     det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
     S_inv = ca.vertcat(ca.horzcat(S[1, 1], -S[0, 1]),  # noqa: N806
                        ca.horzcat(-S[1, 0], S[0, 0])) / ca.fmax(det, 1e-30)
     K = ca.mtimes([P1, H.T, S_inv])  # noqa: N806
+    if ekf.mu_gate > 0.0:
+        # at small slip the measurements' mu sensitivity is smaller than the tire-model
+        # error (cornering stiffness, curve shape): updating mu there makes the filter
+        # confident of a biased mu. Below the gate only alpha_f is updated; the Joseph form
+        # keeps P consistent for this suboptimal gain.
+        theta = brush_theta(mu0, veh.Fz_front, veh.tire.cp, veh.tire.l)
+        excited = ca.fabs(ca.tan(a_pred)) * theta >= ekf.mu_gate
+        K = ca.vertcat(K[0, :], ca.if_else(excited, K[1, :], ca.DM.zeros(1, 2)))  # noqa: N806
     innov = y_k - h_k
     z_upd = ca.vertcat(a_pred, mu0) + ca.mtimes(K, innov)
     IKH = ca.DM.eye(2) - ca.mtimes(K, H)  # noqa: N806
@@ -297,7 +345,16 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     mu1 = ca.if_else(update_on, z_upd[1], mu0)
     P2 = ca.if_else(update_on, P_upd, P1)  # noqa: N806
 
-    alpha_out = clip(alpha1, -1.0, 1.0)
+    alpha_lim = 1.0
+    if ekf.slide_cap > 0.0:
+        # beyond full sliding the Brush force is flat: the measurements say nothing about
+        # alpha_f there, and Eq. 36 with the capped force lets it run away (observed on the
+        # real track log when mu_hat is low early in a corner); capping it makes the force
+        # deficit show as a mu innovation instead
+        theta1 = brush_theta(clip(mu1, cfg.mu_min, cfg.mu_max), veh.Fz_front, veh.tire.cp,
+                             veh.tire.l)
+        alpha_lim = ca.fmin(1.0, ekf.slide_cap * ca.atan(1.0 / theta1))
+    alpha_out = clip(alpha1, -alpha_lim, alpha_lim)
     mu_hat = clip(mu1, cfg.mu_min, cfg.mu_max)
     p_aa = clip(P2[0, 0], ekf.p_min, ekf.p_alpha_max)
     p_mm = clip(P2[1, 1], ekf.p_min, ekf.p_mu_max)
@@ -309,8 +366,10 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
            "P_am": p_am, "P_ma": p_am, "P_mm": p_mm, "mode": mode}
     new.update(dict(zip(FILTER_NAMES, ca.vertsplit(xf1), strict=True)))
     mem_next = ca.vertcat(*[new[n] for n in names])
-    # mu_std: the filter's own standard deviation of mu (the clipped P_mu)
-    out = ca.vertcat(mu_hat, alpha_out, mode, 0.0, ca.sqrt(p_mm))
+    # mu_std: the filter's own standard deviation of mu (the clipped P_mu); beta_hat from
+    # the estimate and the filtered signals it was estimated with (one delay)
+    beta_hat = model(alpha_out, mu_hat, xf1, meas, flags, dt_c)[6]
+    out = ca.vertcat(mu_hat, alpha_out, mode, 0.0, ca.sqrt(p_mm), beta_hat)
     core = ca.Function("ekf_step", [mem, meas, flags, dt], [mem_next, out],
                        ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
     fn = with_glitch_gate(core, idx["initialized"], cfg)

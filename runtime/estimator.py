@@ -1,8 +1,8 @@
 """The integrated friction estimator as one CasADi ``step`` Function (Section 4, Table 3).
 
 ``step(mem, meas, flags, dt) -> (mem_next, out)`` with ``out = (mu_hat,
-alpha_f_hat, mode, mu_lower, mu_std)`` (the glitch gate inserts ``rejected`` before
-``mu_std``, :data:`~frictionlab.runtime.layout.OUT_NAMES`).  Everything a deployed
+alpha_f_hat, mode, mu_lower, mu_std, beta_hat)`` (the glitch gate inserts ``rejected``
+before ``mu_std``, :data:`~frictionlab.runtime.layout.OUT_NAMES`).  Everything a deployed
 estimator does happens inside the step, so that the generated C is the whole algorithm:
 
 1. **Preprocessing**: causal state-variable filters (2nd order) give the filtered
@@ -46,6 +46,7 @@ from frictionlab.models.lateral_plant import lateral_model
 from frictionlab.models.longitudinal import large_slip_regression, small_slip_regression
 from frictionlab.models.observer_gain import observer_gain_matrix
 from frictionlab.models.parameters import ModelParameters, ObserverGains, VehicleParameters
+from frictionlab.models.vehicle import body_sideslip
 from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
 from frictionlab.runtime.layout import FLAG_NAMES, MEAS_BOUNDS, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import (
@@ -411,7 +412,9 @@ def build_step(veh: VehicleParameters, gains: ObserverGains, settings: Estimator
                mu_var=mu_var, mu_rate=mu_rate)
     new.update({f"peak_block_{i}": b for i, b in enumerate(blocks)})
     mem_next = ca.vertcat(*[new[n] for n in mem_names])
-    out = ca.vertcat(mu_hat, alpha_out, mode, mu_lower, ca.sqrt(mu_var))
+    # beta from the slip-angle estimate and the filtered delta, r it was estimated with
+    beta_hat = body_sideslip(alpha_out, zc["r1"], vx, zc["d1"], veh.a)
+    out = ca.vertcat(mu_hat, alpha_out, mode, mu_lower, ca.sqrt(mu_var), beta_hat)
     core = ca.Function("step", [mem, meas, flags, dt], [mem_next, out],
                        ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})
     fn = with_glitch_gate(core, idx["initialized"], cfg)

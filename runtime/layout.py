@@ -12,7 +12,7 @@ FLAG_NAMES = ("enable_lateral", "enable_aligning_peak", "enable_long_small_slip"
 present sample (after a time gap) keeping mu_hat; ``hold`` freezes every estimate for
 this sample and reports ``open_loop`` (a sample the caller knows to be invalid)."""
 
-OUT_NAMES = ("mu_hat", "alpha_f_hat", "mode", "mu_lower", "rejected", "mu_std")
+OUT_NAMES = ("mu_hat", "alpha_f_hat", "mode", "mu_lower", "rejected", "mu_std", "beta_hat")
 """Order of the output vector.  ``rejected`` is the bit mask of the measurements the
 glitch gate replaced in that sample (bit ``i`` is ``MEAS_NAMES[i]``,
 :mod:`frictionlab.runtime.gate`, which inserts it at its place); ``mu_std`` is the

@@ -15,7 +15,9 @@ Two kinds of step exist:
   :func:`frictionlab.runtime.estimator.build_step`); the methods ``integrated``,
   ``lateral`` and ``longitudinal`` are this one step with different ``enable_*`` flags;
 * ``ekf``: the EKF baseline (:func:`frictionlab.runtime.ekf.build_ekf_step`), method
-  ``ekf``; it does not use the observer gains but its own noise settings.
+  ``ekf``; it does not use the observer gains but its own noise settings;
+* ``ekf_force``: the same EKF measuring ``(m ay, Iz r_dot)`` instead of the aligning
+  moment (method ``force``: a log without steering torques, Eq. 38).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.settings import EstimatorSettings
 from frictionlab.runtime.stability import choose_substeps
 
-STEP_KINDS = ("integrated", "ekf")
+STEP_KINDS = ("integrated", "ekf", "ekf_force")
 """The step Functions there are (``kind`` of a :class:`StepSpec` and of a manifest)."""
 
 METHODS = {
@@ -47,10 +49,16 @@ METHODS = {
     "lateral": ("enable_lateral", "enable_aligning_peak"),
     "longitudinal": ("enable_long_small_slip", "enable_long_large_slip"),
     "ekf": ("enable_lateral",),
+    "force": ("enable_lateral",),
 }
 """Estimator variants: the ``enable_*`` flags each sets.  ``integrated``, ``lateral`` and
 ``longitudinal`` run the integrated step (which of the Table 3 estimators may be
-selected); ``ekf`` runs the EKF step (``enable_lateral`` allows its measurement update)."""
+selected); ``ekf`` runs the EKF step (``enable_lateral`` allows its measurement update),
+``force`` the force-only EKF step (no steering torques needed)."""
+
+EKF_KINDS = {"ekf": "aligning_moment", "ekf_force": "yaw_moment"}
+"""The EKF step kinds and the second measurement each uses
+(:data:`frictionlab.runtime.ekf.MEASUREMENTS`)."""
 
 
 def step_kind(method: str) -> str:
@@ -63,7 +71,7 @@ def step_kind(method: str) -> str:
     """
     if method not in METHODS:
         raise UserInputError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
-    return "ekf" if method == "ekf" else "integrated"
+    return {"ekf": "ekf", "force": "ekf_force"}.get(method, "integrated")
 
 
 def _plain(obj: Any) -> Any:
@@ -90,8 +98,8 @@ class StepInputs:
     ----------
     vehicle, gains, settings : the vehicle, observer gains and estimator settings
         (``gains`` is not used by the ``ekf`` step and may be None there)
-    kind : ``"integrated"`` or ``"ekf"`` (:data:`STEP_KINDS`)
-    ekf : the EKF's noise settings (``ekf`` kind only; default: the packaged
+    kind : ``"integrated"``, ``"ekf"`` or ``"ekf_force"`` (:data:`STEP_KINDS`)
+    ekf : the EKF's noise settings (EKF kinds only; default: the packaged
         ``estimator/ekf.yaml``); ignored (set to None) for the integrated step
     """
 
@@ -105,9 +113,9 @@ class StepInputs:
         if self.kind not in STEP_KINDS:
             raise UserInputError(f"unknown step kind {self.kind!r}; expected one of "
                                  f"{list(STEP_KINDS)}")
-        if self.kind == "ekf" and self.ekf is None:
+        if self.kind in EKF_KINDS and self.ekf is None:
             object.__setattr__(self, "ekf", default_ekf_settings())
-        elif self.kind != "ekf":
+        elif self.kind not in EKF_KINDS:
             object.__setattr__(self, "ekf", None)
             if self.gains is None:
                 raise UserInputError("the integrated estimator needs observer gains")
@@ -115,7 +123,7 @@ class StepInputs:
     def hashes(self) -> dict[str, str]:
         """sha256 of each input the step depends on (integrated: vehicle, gains, estimator;
         ekf: vehicle, estimator, ekf -- the EKF uses no observer gains)."""
-        if self.kind == "ekf":
+        if self.kind in EKF_KINDS:
             return {"vehicle": content_hash(self.vehicle),
                     "estimator": content_hash(self.settings), "ekf": content_hash(self.ekf)}
         return {"vehicle": content_hash(self.vehicle), "gains": content_hash(self.gains),
@@ -123,11 +131,12 @@ class StepInputs:
 
     def build_step(self) -> StepSpec:
         """Build the step Function (CasADi; about 0.1-1 s)."""
-        if self.kind == "ekf":
-            ekf = build_ekf_step(self.vehicle, self.settings, self.ekf)
+        if self.kind in EKF_KINDS:
+            ekf = build_ekf_step(self.vehicle, self.settings, self.ekf,
+                                 measurement=EKF_KINDS[self.kind])
             substeps = {"n_sub": int(ekf.n_sub), "lambda_max": float(ekf.lambda_max),
                         "dt_nominal": 1.0 / self.settings.rate, "dt_max": float(ekf.dt_max)}
-            return StepSpec("ekf", ekf.function, tuple(ekf.memory),
+            return StepSpec(self.kind, ekf.function, tuple(ekf.memory),
                             np.asarray(ekf.initial_memory, dtype=float), int(ekf.n_sub),
                             substeps, self, detail=ekf)
         choice = choose_substeps(self.vehicle, self.gains, self.settings)
@@ -197,5 +206,5 @@ def build_step_for(method: str, vehicle: VehicleParameters, gains: ObserverGains
     return StepInputs(vehicle, gains, settings, step_kind(method), ekf_settings).build_step()
 
 
-__all__ = ["METHODS", "STEP_KINDS", "StepInputs", "StepSpec", "build_step_for",
+__all__ = ["EKF_KINDS", "METHODS", "STEP_KINDS", "StepInputs", "StepSpec", "build_step_for",
            "content_hash", "step_kind"]

@@ -11,3 +11,6 @@ p0_mu: 0.1                 # sigma 0.32: mu_init = 0.5 with surfaces 0.15 ... 1.
 p_min: 1.0e-10             # floor of both diagonal entries of P
 p_alpha_max: 0.01          # rad^2 (5.7 deg)
 p_mu_max: 0.25             # sigma 0.5 = half the mu range: P_mu never grows beyond it
+r_yaw_moment: 400.0        # N m: force-only measurement Iz r_dot (method force); Iz x 0.2 rad/s^2
+slide_cap: 1.0             # |alpha_f| <= 1.0 x the Brush full-sliding angle at mu_hat (docs/ekf.md)
+mu_gate: 0.0               # no mu-update gate (measured: no gain on the real track log)

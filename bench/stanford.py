@@ -1,0 +1,100 @@
+"""The shared real track log through the force-only estimator: sideslip and mu (JSON).
+
+``python bench/stanford.py [--log PATH] [--vehicle V] [--lib-root DIR]``
+
+The log (``shared/data/stanford-20140222``, 100 Hz, GPS/INS sideslip reference, no
+steering torques, no wheel speeds) is read through its packaged channel map and run with
+``--method force`` under the packaged EKF noise (``estimator/ekf``) and under the track
+noise (``estimator/ekf_track``).  Printed per run:
+
+* ``beta_rmse_deg``: RMS of ``beta_hat - atan(vy_ref / vx)`` over the whole log [deg];
+* ``beta_zero_rmse_deg``: the same for ``beta_hat = 0`` (the trivial estimate);
+* ``mu_median_high_g``: median ``mu_hat`` on samples with sqrt(ax^2 + ay^2) >= 0.8 g
+  (ax, ay low-passed at 5 Hz, zero phase);
+* the rms by utilisation band, to show where the error comes from.
+
+Targets (issue "real logs"): sideslip RMSE <= 0.6 deg, the dataset's own linear Kalman
+filter reaches 0.89 deg (as reported with the issue); median mu_hat 1.0-1.3 at >= 0.8 g.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import butter, filtfilt
+
+from frictionlab.config import load_vehicle
+from frictionlab.io.ingest import load_measurements
+from frictionlab.runtime.api import create_estimator
+from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
+
+G = 9.80665
+DEFAULT_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" \
+    / "log.csv"
+
+
+def utilisation(ax: np.ndarray, ay: np.ndarray, rate: float = 100.0) -> np.ndarray:
+    """sqrt(ax^2 + ay^2) / g after a 5 Hz zero-phase 2nd-order low-pass [-]."""
+    b, a = butter(2, 5.0 / (rate / 2.0))
+    return np.hypot(filtfilt(b, a, ax), filtfilt(b, a, ay)) / G
+
+
+def rms_deg(x: np.ndarray) -> float:
+    return float(np.degrees(np.sqrt(np.mean(x**2))))
+
+
+def run(log_path: Path, vehicle: str, ekf_name: str, lib: Path) -> dict:
+    ing = load_measurements(log_path, "stanford_20140222", require=("any",))
+    log = ing.log
+    vx, vy = np.asarray(log["vx"]), np.asarray(log["vy_ref"])
+    beta_ref = np.arctan2(vy, vx)
+    util = utilisation(np.asarray(log["ax"]), np.asarray(log["ay"]))
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with create_estimator(load_vehicle(vehicle), None, load_estimator_settings(None),
+                              backend="c", build_dir=lib, method="force",
+                              ekf_settings=load_ekf_settings(ekf_name)) as est:
+            out = est.run(log, ing.quality)
+    seconds = time.perf_counter() - t0
+    err = out.beta_hat - beta_ref
+    bands = {}
+    for lo, hi in ((0.0, 0.3), (0.3, 0.6), (0.6, 0.8), (0.8, 9.0)):
+        m = (util >= lo) & (util < hi)
+        bands[f"{lo:g}-{hi:g} g"] = {"samples": int(m.sum()), "beta_rmse_deg": rms_deg(err[m]),
+                                     "mu_median": float(np.median(out.mu_hat[m]))}
+    high = util >= 0.8
+    return {"ekf_config": ekf_name, "samples": int(len(out.t)), "seconds": round(seconds, 3),
+            "finite": bool(np.all(np.isfinite(out.mu_hat)) and np.all(np.isfinite(out.beta_hat))),
+            "beta_rmse_deg": rms_deg(err), "beta_zero_rmse_deg": rms_deg(beta_ref),
+            "mu_median_high_g": float(np.median(out.mu_hat[high])),
+            "high_g_samples": int(high.sum()),
+            "utilisation_p99": float(np.percentile(util, 99)), "by_utilisation": bands}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--log", type=Path, default=DEFAULT_LOG)
+    ap.add_argument("--vehicle", default="stanford_track_car")
+    ap.add_argument("--lib-root", type=Path, default=None,
+                    help="folder for the two C builds (default: a temporary folder)")
+    args = ap.parse_args()
+    if not args.log.is_file():
+        raise SystemExit(f"bench/stanford.py: no log at {args.log} (the shared data folder)")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = args.lib_root or Path(tmp)
+        runs = [run(args.log, args.vehicle, name, root / name) for name in ("ekf", "ekf_track")]
+    print(json.dumps({"log": str(args.log), "vehicle": args.vehicle, "method": "force",
+                      "targets": {"beta_rmse_deg": 0.6, "dataset_kf_beta_rmse_deg": 0.89,
+                                  "mu_median_high_g": [1.0, 1.3]},
+                      "runs": runs}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
