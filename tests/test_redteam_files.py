@@ -640,7 +640,8 @@ def test_estimate_out_refuses_a_foreign_file_and_replaces_its_own(tmp_path, lib,
     out.write_text("t,mu_hat,alpha_f_hat,mode,mu_lower\n0,1,0,lateral,0\n")
     assert main(argv) == 2
     assert main([*argv, "--overwrite"]) == 0
-    assert out.read_text().startswith("t,mu_hat,alpha_f_hat,mode,mu_lower,rejected,mu_std,beta_hat\n")
+    assert out.read_text().startswith(
+        "t,mu_hat,alpha_f_hat,mode,mu_lower,rejected,mu_std,beta_hat\n")
     assert main(argv) == 0  # the tool's own estimate: replaced without --overwrite
     assert _temps(tmp_path) == []
 
