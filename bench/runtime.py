@@ -8,7 +8,10 @@ sample), and a plain C program looping over the same generated step (the practic
 limit), all in one run so that ratios are meaningful on a noisy machine.  The EKF's C
 build goes through the same runner: its C batch, per-sample call and ``casadi``
 ``mapaccum`` are under ``ekf``.  Also: codegen + compile time of a fresh build and the
-reuse time of a second one.
+reuse time of a second one, and ``cli_single_log``: the wall time of the whole command
+``frictionlab estimate`` on the log as a Parquet file to a Parquet estimate (start-up,
+imports, reading, estimating, writing; target 1.0 s for 1 hour) and of
+``frictionlab --version`` (target 0.3 s).
 
 Usage: ``python bench/runtime.py [--samples N] [--gains NAME]``
 """
@@ -19,6 +22,7 @@ import argparse
 import json
 import platform
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -75,6 +79,29 @@ def m_cas_n(n: int) -> int:
     return min(n, 60_000)
 
 
+def cli_single_log(log, n: int, gains: str, tmp: Path, repeat: int) -> dict:
+    """Wall time of ``frictionlab estimate`` on an ``n``-sample Parquet log (the
+    ``daily_driving`` log repeated, one time base) to a Parquet estimate, best of
+    ``repeat``, with the build of ``tmp/build``; and of ``frictionlab --version``."""
+    import shutil
+
+    from frictionlab.io.writer import write_log
+
+    reps = -(-n // len(log["t"]))
+    cols = {k: np.tile(np.asarray(v), reps)[:n] for k, v in log.items()}
+    cols["t"] = np.arange(n) * 0.01
+    hour = write_log(cols, tmp / "hour.parquet")
+    beside = Path(sys.executable).with_name("frictionlab")  # not a shim (pyenv: +0.1 s)
+    exe = str(beside) if beside.is_file() else shutil.which("frictionlab")
+    cmd = [exe, "estimate", str(hour), "--gains", gains, "--lib", str(tmp / "build"),
+           "--out", str(tmp / "est.parquet")]
+    wall = _best(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)
+    version = _best(lambda: subprocess.run([exe, "--version"], check=True,
+                                           capture_output=True), repeat)
+    return {"samples": n, "estimate_parquet_wall_s": wall, "version_wall_s": version,
+            "target_le_1_s": wall <= 1.0, "version_le_0.3_s": version <= 0.3}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=360_000)
@@ -106,6 +133,7 @@ def main() -> None:
         assert ensure_build(inputs, tmp / "build").reused
         result["reuse_check_s"] = time.perf_counter() - t0
         result["rk4_substeps"] = info.manifest["substeps"]["n_sub"]
+        result["cli_single_log"] = cli_single_log(log, n, args.gains, tmp, args.repeat)
 
         with Estimator(veh, gains, settings, "c", build_dir=tmp / "build") as est:
             def batch():

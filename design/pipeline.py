@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from frictionlab.design.observer import GAIN_NAMES, build_observer, check_l1_form
+from frictionlab.design.operating_range import OperatingRange, with_operating_range
 from frictionlab.design.region import RegionEvaluator, q_positive_fraction
 from frictionlab.design.search import ProgressCallback, StartResult, random_starts, search_gains
 from frictionlab.design.settings import DesignSettings
@@ -54,7 +55,16 @@ class DesignResult:
         gains; ``"compromise"``: the searched gains settle within ``max_settling`` and
         Eq. 22 does not, but they do not beat it on RS: they are kept.
     fallback_reason : str
-        Why the outcome is not ``"designed"`` (``""`` if it is).
+        Why the outcome is not ``"designed"`` (``""`` if it is); it begins with the
+        ``notes`` when there are any.
+    notes : tuple of str
+        One sentence per start whose SQP did not beat its start
+        (:meth:`~frictionlab.design.search.StartResult.stall_note`): the gains are then
+        the start's (or its k4 repair), not the optimiser's.
+    settings : DesignSettings or None
+        The settings the design ran with (the grid of ``operating_range`` applied).
+    operating_range : OperatingRange or None
+        The logs' range the grids were set from (None: the config's grids).
     """
 
     gains: ObserverGains
@@ -66,6 +76,24 @@ class DesignResult:
     wall_time: float
     outcome: str = "designed"
     fallback_reason: str = ""
+    notes: tuple[str, ...] = ()
+    settings: DesignSettings | None = None
+    operating_range: OperatingRange | None = None
+
+    def header(self) -> str:
+        """The comment of the gains file: what its gains are, and every note."""
+        first = ("Eq. 22 gains: `frictionlab design` FELL BACK (see design.fallback_reason)"
+                 if self.outcome == "fallback" else
+                 "Observer gains designed by `frictionlab design` (Eqs. 14-16)")
+        lines = [first + "; metrics on the validation grid."]
+        if self.outcome == "compromise":
+            lines.append("COMPROMISE: they do not beat Eq. 22 on both RS and settling "
+                         "(see design.fallback_reason).")
+        lines += [f"WARNING: {n}." for n in self.notes]
+        if self.operating_range is not None:
+            lines.append(self.operating_range.line()
+                         + " (design.operating_range).")
+        return "\n".join(lines)
 
 
 def check_settings(settings: DesignSettings) -> None:
@@ -131,7 +159,8 @@ def activation_box(levels: np.ndarray, frac: np.ndarray,
 
 def run_design(vehicle: VehicleParameters, settings: DesignSettings,
                progress: ProgressCallback | None = None, *,
-               paper_gains: ObserverGains) -> DesignResult:
+               paper_gains: ObserverGains,
+               operating_range: OperatingRange | None = None) -> DesignResult:
     """Design the observer gains of Eq. 16 for ``vehicle`` (Eq. 15).
 
     Parameters
@@ -144,6 +173,11 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
         The gains compared with and started from (``"paper"`` start): the file
         ``settings.search.paper_gains`` (Eq. 22), loaded by the caller
         (:func:`frictionlab.settings_files.load_paper_gains`).
+    operating_range : OperatingRange, optional
+        The range of the vehicle's logs
+        (:func:`~frictionlab.design.operating_range.operating_range`): both grids' speeds
+        and ``mu_max`` are set from it (:func:`with_operating_range`) and it is
+        recorded in ``design.operating_range``.
 
     Returns
     -------
@@ -157,6 +191,8 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
         Solver failure.
     """
     t0 = time.perf_counter()
+    if operating_range is not None:
+        settings = with_operating_range(settings, operating_range)
     check_settings(settings)
     p = parameter_vector(vehicle)
     obs = build_observer(settings.l1_form)
@@ -199,6 +235,7 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
     frac_unit = val.fraction(UNIT_GAINS)
     # settling [s] of the two runs of settling_times; None: not within the run
     settling_paper = settling_of(paper)
+    notes = tuple(n for n in (r.stall_note(settings.search.max_iter) for r in results) if n)
     reason = _fallback_reason(results, best)
     outcome = "fallback" if reason else "designed"
     if not reason:
@@ -215,12 +252,15 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
                        f"= {settings.search.max_settling:g} s and these gains do")
         elif reason:
             outcome = "fallback"
+    if reason and notes:
+        reason = "; ".join(notes) + "; " + reason
+    # info, not warning: the caller reports the outcome (it is in the result)
     if outcome == "fallback":
-        LOG.warning("design fell back to the Eq. 22 gains (%s): %s",
-                    settings.search.paper_gains, reason)
+        LOG.info("design fell back to the Eq. 22 gains (%s): %s",
+                 settings.search.paper_gains, reason)
         designed, settling_designed = paper, settling_paper
     elif outcome == "compromise":
-        LOG.warning("designed gains do not beat Eq. 22 on both counts: %s", reason)
+        LOG.info("designed gains do not beat Eq. 22 on both counts: %s", reason)
     inside = val.indicator(designed)
     frac = float(np.dot(val.weights, inside))
     levels, profile = activation_profile(val, inside)
@@ -238,6 +278,9 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
     provenance["outcome"] = outcome
     provenance["fallback_reason"] = reason or None
     provenance["best_start"] = best.start
+    provenance["search_notes"] = list(notes)
+    provenance["operating_range"] = (None if operating_range is None
+                                     else operating_range.as_dict())
     provenance["q_positive_fraction_unit_gains"] = q_pos
     provenance["rs_fraction_optimisation_grid"] = best.best_rs_fraction
     provenance["search"] = {r.start: {
@@ -246,6 +289,9 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
         "rs_fraction_optimisation_grid": float(r.best_rs_fraction),
         "settling_s": float(r.settling) if np.isfinite(r.settling) else None,
         "k4_factor": float(r.k4_factor), "rejection": r.rejection or None,
+        "improved_on_start": r.improved,
+        "rs_fraction_start": float(r.rs_fraction_initial),
+        "rs_fraction_best_iterate": float(r.rs_fraction_best_iterate),
         "wall_time_s": round(float(r.wall_time), 2)} for r in results}
     provenance["wall_time_s"] = round(wall, 2)
     gains = ObserverGains(
@@ -254,6 +300,7 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
         metrics={"rs_fraction": frac, "rs_fraction_paper_gains": frac_paper,
                  "rs_fraction_unit_gains": frac_unit,
                  "outcome": outcome,
+                 "search_stalled_starts": [r.start for r in results if not r.improved],
                  "settling_s": settling, "settling_s_paper_gains": settling_paper,
                  "settling_steer_amplitudes_rad": (None if amplitudes is None else
                                                    [round(float(a), 5) for a in amplitudes]),
@@ -267,7 +314,8 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
     return DesignResult(gains=gains, rs_fraction=frac, rs_fraction_paper_gains=frac_paper,
                         rs_fraction_unit_gains=frac_unit, q_positive_unit_gains=q_pos,
                         starts=tuple(results), wall_time=wall,
-                        outcome=outcome, fallback_reason=reason)
+                        outcome=outcome, fallback_reason=reason, notes=notes,
+                        settings=settings, operating_range=operating_range)
 
 
 def _fallback_reason(results: list[StartResult], best: StartResult) -> str:

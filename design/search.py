@@ -28,8 +28,15 @@ LOG = logging.getLogger(__name__)
 ProgressCallback = Callable[["SearchProgress"], None]
 """Called once per SQP iteration with a :class:`SearchProgress`."""
 
-_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded",
-            "Search_Direction_Becomes_Too_Small", "Maximum_IterationsExceeded")
+ITERATION_LIMIT = ("Maximum_Iterations_Exceeded", "Maximum_IterationsExceeded")
+"""Return statuses of sqpmethod / IPOPT that mean "stopped at max_iter"."""
+
+_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level",
+            "Search_Direction_Becomes_Too_Small", *ITERATION_LIMIT)
+
+IMPROVEMENT_TOL = 1e-9
+"""An iterate beats its start if its exact RS fraction is larger by more than this (the
+rounding of a weighted mean) [-]."""
 
 
 @dataclass(frozen=True)
@@ -97,6 +104,9 @@ class StartResult:
     rejection : str
         Why no iterate of this start qualified (``""`` if one did); then
         ``best_rs_fraction`` is ``-2`` and ``best_gains`` the start.
+    rs_fraction_best_iterate : float
+        Largest exact RS fraction on the optimisation grid of the iterates the solver
+        produced (the start excluded; the final iterate included) [-].
     """
 
     start: str
@@ -116,6 +126,29 @@ class StartResult:
     settling: float = float("nan")
     k4_factor: float = 1.0
     rejection: str = ""
+    rs_fraction_best_iterate: float = float("nan")
+
+    @property
+    def hit_iteration_limit(self) -> bool:
+        """The solver stopped at ``max_iter``."""
+        return self.status in ITERATION_LIMIT
+
+    @property
+    def improved(self) -> bool:
+        """Some iterate beat the start on the exact RS fraction (optimisation grid)."""
+        return self.rs_fraction_best_iterate > self.rs_fraction_initial + IMPROVEMENT_TOL
+
+    def stall_note(self, max_iter: int) -> str:
+        """``""`` if the search from this start improved on it, else the sentence
+        saying that it did not (and how it stopped)."""
+        if self.improved:
+            return ""
+        how = (f"stopped at its iteration limit (max_iter = {max_iter})" if
+               self.hit_iteration_limit else f"stopped ({self.status})")
+        return (f"the SQP from start '{self.start}' {how} after {self.iterations} "
+                f"iteration(s) without beating its start: best exact RS fraction "
+                f"{self.rs_fraction_best_iterate:.4f} vs the start's "
+                f"{self.rs_fraction_initial:.4f} on the optimisation grid")
 
 
 class _IterationCallback(ca.Callback):
@@ -203,13 +236,16 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
     for name, g0 in starts.items():
         t_start = time.perf_counter()
         w0 = np.clip(np.log10(np.asarray(g0, float)), lo, hi)
-        state: dict = {"it": 0, "x": [w0], "cands": [(region.fraction(10.0**w0), 10.0**w0)]}
+        state: dict = {"it": 0, "x": [w0], "cands": [(region.fraction(10.0**w0), 10.0**w0)],
+                       "iterates": []}
 
         def report(x: np.ndarray, f: float, name: str = name, state: dict = state) -> None:
             g = 10.0**x
             state["x"].append(np.array(x))
             frac = region.fraction(g)
             state["cands"].append((frac, g))
+            if state["it"] > 0:  # the solvers report their start as iteration 0
+                state["iterates"].append(frac)
             item = SearchProgress(start=name, iteration=state["it"], surrogate=-f,
                                   rs_fraction=frac, gains=tuple(float(v) for v in g))
             LOG.debug("start %s it %d surrogate %.5f rs %.5f", name, state["it"], -f, frac)
@@ -237,6 +273,7 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
         g_init, g_opt = 10.0**w0, 10.0**w_opt
         final_frac = region.fraction(g_opt)
         state["cands"].append((final_frac, g_opt))
+        state["iterates"].append(final_frac)
         best_frac, best_g, t_settle, k4_factor, rejection = _select(
             region, settings, state["cands"], _pole_ok, settling, hi[4])
         kkt = projected_gradient_norm(np.asarray(sur_fn(w_opt)[1]).ravel(), w_opt, lo, hi)
@@ -253,7 +290,8 @@ def search_gains(region: RegionEvaluator, settings: SearchSettings,
             best_gains=tuple(float(v) for v in best_g),
             best_rs_fraction=float(best_frac), kkt=kkt, last_step=last_step,
             wall_time=time.perf_counter() - t_start, settling=float(t_settle),
-            k4_factor=float(k4_factor), rejection=rejection))
+            k4_factor=float(k4_factor), rejection=rejection,
+            rs_fraction_best_iterate=float(max(state["iterates"]))))
     return results
 
 
@@ -363,7 +401,8 @@ def _solver_options(settings: SearchSettings, callback: ca.Callback) -> dict:
                  "hessian_approximation": "limited-memory", "print_header": False,
                  "print_iteration": False, "print_status": False,
                  "tol_du": settings.tol_du, "tol_pr": 1e-9,
-                 "min_step_size": settings.tol_step, "error_on_fail": False})
+                 "min_step_size": settings.tol_step, "error_on_fail": False,
+                 "max_iter_ls": settings.max_iter_ls, "merit_memory": settings.merit_memory})
     return base
 
 

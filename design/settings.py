@@ -177,12 +177,56 @@ class SearchSettings:
                                   "log10 k4", ge=1e-6, le=1.0)
     temperature: float = _opt(1.0, "1/s", "logistic width on the normalised margin",
                               ge=1e-6, le=1e6)
+    max_iter_ls: int = _opt(20, "-", "sqpmethod: backtracking steps of the line search; "
+                            "when none satisfies Armijo the last is taken anyway (CasADi's "
+                            "default 3 took a step that lost 87 % of RS, docs/design.md)",
+                            ge=1, le=100)
+    merit_memory: int = _opt(1, "-", "sqpmethod: merit values the Armijo test compares "
+                             "with (1: monotone; CasADi's default 4: non-monotone)",
+                             ge=1, le=100)
     starts: tuple[str, ...] = field(default=("paper", "unit"), metadata={
         "doc": "named starts", "choices": NAMED_STARTS, "min_items": 0})
     n_random_starts: int = _opt(0, "-", "extra starts uniform in the log box", ge=0, le=100)
     seed: int = _opt(0, "-", "seed of the random starts", ge=0)
     paper_gains: str = field(default="paper_eq22", metadata={
         "doc": "gains file (packaged name or path) of the 'paper' start and metric"})
+
+
+@dataclass(frozen=True)
+class OperatingRangeSettings:
+    """How the grid's speeds and ``mu_max`` follow the vehicle's logs (``design --log``).
+
+    Speeds: the ``speed_quantiles`` of ``vx`` over the samples at or above
+    ``min_speed`` give the ends of both grids' ``vx`` axes (see
+    :mod:`frictionlab.design.operating_range`).  Friction: a car cannot use more
+    friction than the road has, so the ``utilisation_quantile`` of the combined
+    acceleration ``sqrt(ax^2 + ay^2) / g`` (zero-phase low-pass ``lowpass_hz``) is a
+    lower bound of mu; ``mu_max`` becomes that bound times ``1 + mu_margin``, rounded
+    up to a multiple of ``mu_step``, and never less than the configured ``mu_max``.
+    """
+
+    min_speed: float = _opt(5.0, "m/s", "samples slower than this are not the operating "
+                            "range (standing, pit lane)", gt=0.0, lt=100.0)
+    speed_quantiles: tuple[float, ...] = field(default=(0.001, 0.999), metadata={
+        "unit": "-", "doc": "(low, high) quantiles of vx that end the grids' speed axes "
+        "(not 0 and 1: one spike must not set the range)", "ge": 0.0, "le": 1.0,
+        "min_items": 2, "max_items": 2})
+    lowpass_hz: float = _opt(5.0, "Hz", "zero-phase Butterworth low-pass of ax and ay "
+                             "before the utilisation (sensor noise is not friction)",
+                             gt=0.0, le=1000.0)
+    utilisation_quantile: float = _opt(0.999, "-", "quantile of sqrt(ax^2 + ay^2) / g "
+                                       "taken as the friction the logs show", gt=0.0, le=1.0)
+    mu_margin: float = _opt(0.05, "-", "relative margin of mu_max above that utilisation "
+                            "(a car seldom reaches its limit)", ge=0.0, le=1.0)
+    mu_step: float = _opt(0.05, "-", "mu_max is rounded up to a multiple of this",
+                          gt=0.0, le=1.0)
+
+    def cross_field_problems(self) -> list[tuple[str, str]]:
+        """``(key, message)`` if the speed quantiles are not increasing."""
+        lo, hi = self.speed_quantiles
+        if not lo < hi:
+            return [("speed_quantiles", f"low {lo} must be < high {hi}")]
+        return []
 
 
 @dataclass(frozen=True)
@@ -221,6 +265,9 @@ class DesignSettings:
         "doc": "uncertainty set Psi, Theta"})
     search: SearchSettings = field(default_factory=SearchSettings, metadata={
         "doc": "gain search (Eq. 15)"})
+    operating_range: OperatingRangeSettings = field(
+        default_factory=OperatingRangeSettings, metadata={
+            "doc": "how `design --log` sets the grids' speeds and mu_max from logs"})
 
     def __post_init__(self) -> None:
         for name in ("grid", "validation_grid", "annulus", "validation_annulus",

@@ -28,6 +28,7 @@ from frictionlab.identification.steering import (
     steering_segments,
 )
 from frictionlab.identification.tire import fit_tire, tire_data
+from frictionlab.identification.utilisation import peak_utilisation
 from frictionlab.identification.validation import validate_vehicle
 from frictionlab.io.record import Log
 from frictionlab.io.validation import check_time_base
@@ -197,7 +198,12 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
             d = tire_data(logs, st_segs, veh, settings,
                           steering=veh.steering if any(lg.has("tau_s", "tau_m")
                                                        for lg in logs) else None)
-            tire_fit = fit_tire(d, veh, settings, verbose)
+            used = sorted({sg.log_index for sg in st_segs})
+            util = peak_utilisation([logs[i] for i in used], veh,
+                                    settings.tire.utilisation_percentile,
+                                    settings.tire.utilisation_lowpass_hz,
+                                    settings.segments.min_speed)
+            tire_fit = fit_tire(d, veh, settings, verbose, utilisation=util)
             fits.append(tire_fit)
             params += list(tire_fit.estimates)
             notes += list(tire_fit.notes)

@@ -67,6 +67,37 @@ def report_data(res: IdentificationResult, out_yaml: str | None = None) -> dict[
     })
 
 
+def mu_bound_lines(res: IdentificationResult) -> list[str]:
+    """What decided the tire fit's mu, in one or two lines (empty without a fitted mu).
+
+    Which lower bound (the logs' peak utilisation, :mod:`~frictionlab.identification.
+    utilisation`) was used and whether it was active, with the unconstrained mu, and
+    whether the data reach the fitted limit (else mu is a lower bound only).
+    """
+    try:
+        diag = res.fit("tire").diagnostics
+    except KeyError:
+        return []
+    if not diag:
+        return []
+    lines = []
+    b, sat = diag["mu_bound"], diag["saturation"]
+    if b["value"] is None:
+        lines.append("mu lower bound: none" + (" (tire.mu_lower_bound: none)"
+                                               if b["view"] == "none" else ""))
+    else:
+        state = "ACTIVE, mu is held at it" if b["active"] else "inactive"
+        free = ("" if b["mu_unconstrained"] is None
+                else f"; the fit without it gives {b['mu_unconstrained']:.3f}")
+        lines.append(f"mu lower bound ({b['view']}): {b['value']:.3f} = the logs' peak "
+                     f"utilisation, {b['definition']}: {state}{free}")
+    reach = f"the fit's samples reach {sat['ratio']:.0%} of the fitted limit mu Fz"
+    lines.append(f"mu saturation: {reach}, so the interval has an upper end" if sat["saturated"]
+                 else f"mu saturation: {reach} (under {sat['min_ratio']:.0%}): mu is a lower "
+                      "bound only, the value above it is the Brush curve extrapolated")
+    return lines
+
+
 def refuse_foreign_outputs(out_yaml: str | os.PathLike[str], overwrite: bool = False) -> None:
     """Refuse (exit code 2) an existing ``IDENTIFIED.yaml`` or ``IDENTIFIED.report.json``
     that is not an unchanged output of :func:`write_outputs`, unless ``overwrite``."""
@@ -122,6 +153,9 @@ def markdown(res: IdentificationResult, data: dict, plots: list[Path]) -> str:
         lines.append(f"- **{fdat['name']}**: {fdat['solver_status']} in {fdat['iterations']} "
                      f"iterations ({fdat['wall_time_s']:.2f} s), residual RMS {rr}, "
                      f"{fdat['n_samples']} samples / {fdat['n_segments']} segments")
+    mu_lines = mu_bound_lines(res)
+    if mu_lines:
+        lines += ["", "## Friction mu of the tire fit", ""] + [f"- {m}" for m in mu_lines]
     if res.validation:
         v = data["validation"]
         lines += ["", "## Validation (held-back transient)", "",

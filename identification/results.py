@@ -18,7 +18,9 @@ class ParameterEstimate:
     unit : SI unit
     std_error : standard error [unit] (Gauss-Newton covariance at the optimum,
         corrected for residual correlation, see docs/identification.md)
-    ci95 : ``(low, high)`` interval at ``confidence_z`` standard errors
+    ci95 : ``(low, high)`` interval, ``value +- confidence_z std_error`` unless the note
+        says otherwise (the tire fit's mu: lower end its physical bound, ``high`` infinite
+        when the data do not reach saturation; JSON ``null`` for an infinite end)
     n_samples, n_segments : data used
     residual_rms : RMS of the fit residuals (in the unit of the residual, see ``note``)
     solver_status, iterations : IPOPT return status and iteration count
@@ -47,7 +49,7 @@ class ParameterEstimate:
             if v is not None and not math.isfinite(v):
                 d[k] = None
         if d["ci95"] is not None:
-            d["ci95"] = [float(x) for x in d["ci95"]]
+            d["ci95"] = [float(x) if math.isfinite(x) else None for x in d["ci95"]]
         return d
 
 
@@ -67,6 +69,9 @@ class FitResult:
     plot_data : arrays for the plots (not written to JSON)
     covariance : covariance of the estimates' values, in the order of ``estimates``
         (None when not computed); used to propagate plug-in uncertainty to later fits
+    diagnostics : JSON-ready facts a user must be able to check, e.g. the tire fit's
+        mu bound (which bound, its value, whether it was active, the unconstrained
+        mu) and how far the data reach toward saturation
     """
 
     name: str
@@ -81,6 +86,7 @@ class FitResult:
     notes: tuple[str, ...] = ()
     plot_data: dict = field(default_factory=dict, compare=False, repr=False)
     covariance: Any = field(default=None, compare=False, repr=False)
+    diagnostics: dict = field(default_factory=dict, compare=False)
 
     def estimate(self, name: str) -> ParameterEstimate:
         """The estimate called ``name`` (KeyError if absent)."""
@@ -96,4 +102,5 @@ class FitResult:
                 "residual_rms": {k: float(v) for k, v in self.residual_rms.items()},
                 "n_samples": self.n_samples, "n_segments": self.n_segments,
                 "notes": list(self.notes),
-                "parameters": [e.to_json() for e in self.estimates]}
+                "parameters": [e.to_json() for e in self.estimates],
+                "diagnostics": self.diagnostics}

@@ -95,6 +95,22 @@ class TireFitSettings:
                                                "relative standard error is below this",
                                           gt=0.0, le=1000.0)
     max_iter: int = _num("-", "IPOPT iteration limit", ge=1, le=100000)
+    mu_lower_bound: str = field(default="combined", metadata={
+        "doc": "lower bound of the fitted mu (an IPOPT bound) and lower end of its interval: "
+        "the log's peak utilisation, 'combined' sqrt(ax^2 + ay^2)/g or 'axle' |F_axle|/"
+        "Fz_axle of Eq. 38 (needs Iz and cg_height); 'none': no bound "
+        "(identification/utilisation.py)", "choices": ("combined", "axle", "none")})
+    utilisation_percentile: float = field(default=99.0, metadata={
+        "unit": "%", "doc": "percentile of the low-passed utilisation taken as the log's "
+        "peak (the maximum would be its noise)", "ge": 50.0, "le": 100.0})
+    utilisation_lowpass_hz: float = field(default=5.0, metadata={
+        "unit": "Hz", "doc": "zero-phase Butterworth low-pass of the accelerations before "
+        "the percentile", "gt": 0.0, "le": 1000.0})
+    mu_saturation_min: float = field(default=0.9, metadata={
+        "unit": "-", "doc": "mu has an upper interval end only if the fit's samples reach "
+        "this fraction of the fitted limit mu Fz (their peak axle utilisation over mu); "
+        "below it mu above the peak utilisation is an extrapolation of the Brush shape "
+        "and is reported as a lower bound", "ge": 0.0, "le": 1.0})
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ says so instead of returning an arbitrary ``l``.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -39,6 +39,7 @@ from frictionlab.identification.preprocess import (
 from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment
 from frictionlab.identification.settings import IdentificationSettings
+from frictionlab.identification.utilisation import PeakUtilisation, fit_data_utilisation
 from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.longitudinal import stiffness_from_mu
@@ -49,6 +50,9 @@ from frictionlab.models.vehicle import axle_forces_from_measurements
 log = logging.getLogger(__name__)
 
 WHEELS = ("fl", "fr", "rl", "rr")
+
+MU_MIN, MU_MAX = 0.05, 2.0
+"""Range of a fitted mu [-] (IPOPT bounds)."""
 
 
 @dataclass(frozen=True)
@@ -295,17 +299,49 @@ def tire_problem(x, res, weights, max_iter: int, verbose: bool = False,
 
 
 def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
-             verbose: bool = False) -> FitResult:
+             verbose: bool = False, utilisation: PeakUtilisation | None = None) -> FitResult:
     """Fit the Brush tire to the steady-state samples (IPOPT, exact derivatives).
 
     With an aligning moment: ``x = (ln cp/cp0, ln l/l0[, ln mu])``; without:
     ``x = (ln cpl2/cpl2_0[, ln mu])`` and ``l`` is reported as not identifiable.
     ``mu`` is the log's ``mu_ref`` when present, else a decision variable.
+
+    Parameters
+    ----------
+    utilisation : the logs' peak utilisation (:func:`~frictionlab.identification.
+        utilisation.peak_utilisation`).  With ``tire.mu_lower_bound`` not ``none`` its
+        bound is an IPOPT bound of a fitted mu (a Brush tire cannot carry more than
+        ``mu Fz``, Eq. 4) and the lower end of mu's interval; the fit is re-solved
+        without it to report whether it was active (``diagnostics['mu_bound']``).
+
+    Notes
+    -----
+    mu's interval is ``[lower, upper]``: ``lower`` the bound (without one, ``mu - z sd``),
+    ``upper = mu + z sd`` with ``sd`` the HAC / segment-cluster sandwich of
+    :func:`~frictionlab.identification.lsq.covariance`, or infinite when the fit's samples
+    reach less than ``tire.mu_saturation_min`` of the fitted limit (mu above the data is
+    then the Brush shape extrapolated, and another tire family extrapolates otherwise:
+    docs/identification.md, "mu under model error").
+
+    Raises
+    ------
+    UserInputError
+        If the peak utilisation is not below the fit's largest mu (2): accelerations
+        not in m/s^2.
     """
     z = settings.uncertainty.confidence_z
     cp0, l0 = veh.tire.cp, veh.tire.l
     with_tau = d.tau is not None
     est_mu = d.mu_ref is None
+    view = settings.tire.mu_lower_bound
+    mu_min = None
+    if est_mu and view != "none" and utilisation is not None and np.isfinite(
+            utilisation.bound(view)):
+        mu_min = utilisation.bound(view)
+        if mu_min >= MU_MAX:
+            raise UserInputError(
+                f"the log's peak utilisation is {mu_min:.3g} ({utilisation.definition(view)})"
+                f", not below the tire fit's largest mu {MU_MAX:g}: are ax and ay in m/s^2?")
     names = ["cp", "l"] if with_tau else ["cpl2"]
     if est_mu:
         names.append("mu")
@@ -320,6 +356,8 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
         util = max(np.max(np.abs(d.Ff)) / (2 * veh.Fz_front),
                    np.max(np.abs(d.Fr)) / (2 * veh.Fz_rear))
         mu0 = float(np.clip(max(mu0, 1.05 * util), 0.05, 2.0))
+        if mu_min is not None:
+            mu0 = min(max(mu0, 1.02 * mu_min), 0.5 * (mu_min + MU_MAX))
         mu = mu0 * ca.exp(x[-1])
     else:
         mu = ca.DM(d.mu_ref)
@@ -334,7 +372,8 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     lbx = np.full(len(names), -3.0)
     ubx = np.full(len(names), 3.0)
     if est_mu:
-        lbx[-1], ubx[-1] = np.log(0.05 / mu0), np.log(2.0 / mu0)
+        lbx[-1] = np.log(max(mu_min or 0.0, MU_MIN) / mu0)
+        ubx[-1] = np.log(MU_MAX / mu0)
     x0 = np.zeros(len(names))
     # Group weights and the slip-noise terms are parameters: one solver for all stages.
     n = len(d.Ff)
@@ -364,6 +403,14 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
             new_corr = np.concatenate([terms[k][order] for k in range(n_groups)])
             term_change = float(np.max(np.abs(new_corr - corr)))
             corr = new_corr
+    mu_free = None
+    if mu_min is not None:
+        # The same last-stage problem without the bound says whether the bound decided mu.
+        lb_free = lbx.copy()
+        lb_free[-1] = np.log(MU_MIN / mu0)
+        free = prob.solve(sol.x, lb_free, ubx, p=pv, raise_on_failure=False)
+        if free.success:
+            mu_free = float(mu0 * np.exp(free.x[-1]))
     J = prob.jacobian(sol.x, pv)  # noqa: N806
     # correlation groups: each residual group x each segment (contiguous after sorting)
     ranges = []
@@ -420,15 +467,14 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
         notes.append(f"errors-in-variables: second-order slip-noise terms subtracted "
                      f"(largest: {size}; last update {term_change:.2g}); raw noise sd "
                      f"estimated from the segments: {sd} (SI units)")
+    diagnostics: dict = {}
     if est_mu:
-        mu_v = mu0 * np.exp(xs[-1])
+        mu_v = float(mu0 * np.exp(xs[-1]))
         mu_std = mu_v * np.sqrt(cov[-1, -1])
-        ok = mu_std / mu_v < settings.tire.mu_identifiable_rel_std
-        note = ("mu of the test surface from the shape/saturation of the curves" if ok else
-                "mu poorly determined: the curves do not approach saturation")
-        ests.append(make_estimate("mu_test_surface", mu_v, mu_std, "-", residual_rms=rms_f,
-                                  identifiable=bool(ok), note=note, **common))
-        notes.append(note)
+        est, diagnostics = _mu_estimate(d, settings, mu_v, mu_std, mu_min, mu_free,
+                                        xs[-1] - lbx[-1], utilisation, rms_f, common)
+        ests.append(est)
+        notes.append(est.note)
     else:
         notes.append(f"mu fixed to the log's mu_ref (mean {np.mean(d.mu_ref):.3f})")
     # plot data
@@ -441,11 +487,63 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
             "Fz_r": d.Fz["rl"] + d.Fz["rr"],
             "lsq_weights": dict(zip([g for g, *_r in groups_meas], wv.tolist(), strict=True)),
             "slip_noise_terms": {g: _unsort(corr[k * n:(k + 1) * n], order)
-                                 for k, (g, *_r) in enumerate(groups_meas)}}
+                                 for k, (g, *_r) in enumerate(groups_meas)},
+            "mu": float(np.mean(np.asarray(values_of(xs)[2]))), "mu_bound": mu_min}
     if not d.combined:
         notes.append("pure-slip Brush (no wheel speeds: the drive force of the driven "
                      "axle is not modelled; Fy of that axle may be up to ~6 % low near "
                      "the limit)")
     log.info("tire fit: %s, bandwidth %d", {e.name: e.value for e in ests}, info["bandwidth"])
     return FitResult("tire", tuple(ests), sol.success, sol.status, sol.iterations,
-                     sol.wall_time, resid_rms, n, d.n_segments, tuple(notes), plot)
+                     sol.wall_time, resid_rms, n, d.n_segments, tuple(notes), plot,
+                     diagnostics=diagnostics)
+
+
+BOUND_ACTIVE_TOL = 1e-6
+"""Distance of ``ln mu`` from its lower bound below which the bound counts as active."""
+
+
+def _mu_estimate(d: TireData, settings: IdentificationSettings, mu_v: float, mu_std: float,
+                 mu_min: float | None, mu_free: float | None, gap: float,
+                 utilisation: PeakUtilisation | None, rms_f: float, common: dict):
+    """The ``mu_test_surface`` estimate with its bound-and-saturation interval, and the
+    diagnostics (see :func:`fit_tire`, Notes)."""
+    z = settings.uncertainty.confidence_z
+    ts = settings.tire
+    peak_fit = fit_data_utilisation(d.Ff, d.Fr, d.Fz["fl"] + d.Fz["fr"], d.Fz["rl"] + d.Fz["rr"],
+                                    ts.utilisation_percentile)
+    ratio = peak_fit / mu_v
+    saturated = bool(ratio >= ts.mu_saturation_min)
+    precise = bool(mu_std / mu_v < ts.mu_identifiable_rel_std)
+    active = mu_min is not None and gap < BOUND_ACTIVE_TOL
+    if active:
+        mu_v = mu_min  # IPOPT may stop 1e-8 inside its relaxed bound: report the bound
+    lo = mu_min if mu_min is not None else mu_v - z * mu_std
+    hi = mu_v + z * mu_std if saturated else float("inf")
+    parts = []
+    if mu_min is not None:
+        free = "" if mu_free is None else f"; the fit without it gives {mu_free:.3f}"
+        parts.append(f"mu {'held at' if active else 'above'} its lower bound {mu_min:.3f}, "
+                     f"the logs' peak utilisation ({utilisation.definition(ts.mu_lower_bound)})"
+                     f"{free}; the interval's lower end is that bound")
+    if saturated:
+        parts.append(f"the fit's samples reach {ratio:.0%} of the fitted limit mu Fz: upper "
+                     f"end mu + {z:g} sd (HAC / segment-cluster sandwich)")
+    else:
+        parts.append(f"the fit's samples reach only {ratio:.0%} of the fitted limit mu Fz "
+                     f"(under {ts.mu_saturation_min:.0%}): mu above {lo:.3f} is the Brush "
+                     "curve extrapolated, so mu is a lower bound only (no upper end)")
+    if not precise:
+        parts.append("mu poorly determined: its relative standard error is above "
+                     f"{ts.mu_identifiable_rel_std:g}")
+    est = make_estimate("mu_test_surface", mu_v, mu_std, "-", residual_rms=rms_f,
+                        identifiable=saturated and precise, note="; ".join(parts), **common)
+    est = replace(est, ci95=(float(lo), float(hi)))
+    diag = {"mu_bound": {"view": ts.mu_lower_bound, "value": mu_min, "active": bool(active),
+                         "mu_unconstrained": mu_free,
+                         "definition": (None if mu_min is None else
+                                        utilisation.definition(ts.mu_lower_bound))},
+            "utilisation": None if utilisation is None else utilisation.to_json(),
+            "saturation": {"fit_peak_utilisation": peak_fit, "ratio": ratio,
+                           "min_ratio": ts.mu_saturation_min, "saturated": saturated}}
+    return est, diag

@@ -261,7 +261,8 @@ def test_cli_estimate_method_ekf_writes_the_pinned_file(tmp_path, simulated, cap
     with open(out, newline="") as fh:
         header = next(csv.reader(fh))
     assert ESTIMATE_COLUMNS == ("t", "mu_hat", "alpha_f_hat", "mode", "mu_lower")
-    assert tuple(header) == ESTIMATE_COLUMNS + ("rejected", "mu_std", "beta_hat")  # pinned, then extras
+    # pinned, then extras
+    assert tuple(header) == ESTIMATE_COLUMNS + ("rejected", "mu_std", "beta_hat")
     est = read_estimate(out)
     assert len(est.t) == len(res.log["t"])
     assert set(est.mode_names) <= {"lateral", "open_loop"}

@@ -262,6 +262,8 @@ def test_low_and_negative_speed_hold_the_estimate(lib, tmp_path):
     cols["vx"] = np.where((cols["t"] > 2.0) & (cols["t"] < 4.0), -1.0, 20.0)
     for w in WHEELS:
         cols[w] = cols["vx"] / 0.33
+    # an all-zero ax while vx changes by 21 m/s would be a dead sensor (test_plausibility)
+    cols["ax"] = 0.1 * np.sin(2 * np.pi * 1.3 * cols["t"])
     res, notes = _quiet(_csv(tmp_path, cols))
     assert any("low-speed guard" in n and "negative" in n for n in notes)
     out = _estimate(lib, res)
@@ -376,15 +378,11 @@ def test_an_interrupted_write_keeps_the_previous_file(tmp_path, monkeypatch):
     class Boom(Exception):
         pass
 
-    def broken_writer(fh):
-        class W:
-            def writerow(self, row):
-                if row[0] != "t":
-                    raise Boom
-                fh.write(",".join(row) + "\n")
-        return W()
+    def broken_chunks(result):
+        yield b"0.0,0.5,0.0,lateral,0.0,0,nan,nan\n"
+        raise Boom  # the disk fails after the first rows
 
-    monkeypatch.setattr(estimates.csv, "writer", broken_writer)
+    monkeypatch.setattr(estimates, "_csv_chunks", broken_chunks)
     with pytest.raises(Boom):
         estimates.write_estimate(res, out)
     assert out.read_text() == "previous\n"

@@ -559,12 +559,14 @@ def test_design_plot_refuses_a_foreign_folder_and_reuses_its_own(tmp_path, monke
 
     calls = []
 
-    def fake_design(vehicle, settings, progress=None, paper_gains=None):
+    def fake_design(vehicle, settings, progress=None, paper_gains=None, **_):
         calls.append(1)
         return type("R", (), {"gains": load_gains(GAINS), "rs_fraction": 0.5,
                               "rs_fraction_paper_gains": 0.4,
                               "rs_fraction_unit_gains": 0.3, "wall_time": 0.0,
-                              "outcome": "designed", "fallback_reason": ""})()
+                              "outcome": "designed", "fallback_reason": "",
+                              "settings": None, "notes": (),
+                              "header": lambda self: "designed (test stand-in)"})()
 
     def fake_plot(vehicle, settings, gains, folder, paper_gains=None):
         return [write_text_atomic(Path(folder) / "fig7_alpha_plane.png", "png")]

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from frictionlab.config import load_gains, load_vehicle
+from frictionlab.messages import command_messages, notice
 from frictionlab.runtime.codegen import BuildInputs, ensure_build
 from frictionlab.runtime.step import METHODS, step_kind
 from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
@@ -36,6 +37,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+@command_messages
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab codegen``."""
     kind = step_kind(args.method)
@@ -46,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     info = ensure_build(inputs, Path(args.out))
     m = info.manifest
     if info.notice:
-        print(f"notice: {info.notice}", file=sys.stderr)
+        notice(info.notice)
     if info.reused:
         print(f"{info.folder}: up to date (build key {m['build_key'][:12]})", file=sys.stderr)
     else:

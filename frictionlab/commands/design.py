@@ -7,10 +7,12 @@ import sys
 from pathlib import Path
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config, save_yaml
+from frictionlab.design.operating_range import operating_range
 from frictionlab.design.pipeline import run_design
 from frictionlab.design.search import SearchProgress
 from frictionlab.design.settings import DesignSettings
 from frictionlab.errors import UserInputError
+from frictionlab.io.ingest import load_measurements
 from frictionlab.io.output_files import (
     check_output_folder,
     prepare_output_folder,
@@ -19,6 +21,7 @@ from frictionlab.io.output_files import (
     signed_text,
     write_signed_text,
 )
+from frictionlab.messages import command_messages, notice, warning
 from frictionlab.settings_files import load_paper_gains
 
 DEFAULT_CONFIG = "default"
@@ -45,6 +48,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true",
                         help="replace an existing --out file even if frictionlab did not "
                              "write it")
+    parser.add_argument("--log", nargs="+", default=None, metavar="LOG",
+                        help="the vehicle's logs: the grids' speeds span their vx range and "
+                             "mu_max rises to the friction they show (docs/design.md, 'Grid "
+                             "from the logs'); without: the config's grids")
+    parser.add_argument("--channel-map", default=None, metavar="MAP.yaml",
+                        help="channel map of the --log files")
     parser.add_argument("--plot", default=None, metavar="DIR",
                         help="write the Fig. 7 plots into DIR: a new or empty folder, or an "
                              "earlier --plot folder of frictionlab")
@@ -56,9 +65,16 @@ def _print_progress(item: SearchProgress) -> None:
     print(item.line(), flush=True)
 
 
+@command_messages
 def run(args: argparse.Namespace) -> int:
-    """Run the design; returns the exit code."""
-    refuse_output_is_input(args.out, (args.vehicle, args.config))
+    """Run the design; returns the exit code.
+
+    0 also when the design falls back to Eq. 22, keeps a compromise, or an SQP stops
+    without beating its start: each is a ``warning:`` on stderr and in the gains file
+    (``metrics.outcome``, ``design.search_notes``; docs/design.md, "Exit code").
+    """
+    logs = tuple(args.log or ())
+    refuse_output_is_input(args.out, (args.vehicle, args.config, args.channel_map, *logs))
     refuse_foreign_file(args.out, signed_text(GAINS_KIND), overwrite=args.overwrite)
     if args.plot:
         check_output_folder(args.plot, "plots", option="--plot")
@@ -68,24 +84,37 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.exists():
         raise UserInputError(f"--out: directory {out.parent} does not exist")
     paper_gains = load_paper_gains(settings)
-    result = run_design(vehicle, settings, progress=_print_progress, paper_gains=paper_gains)
+    rng = None
+    if logs:
+        rng = operating_range([load_measurements(name, args.channel_map,
+                                                 require=("any",)).log for name in logs],
+                              settings.operating_range, mu_floor=settings.mu_max)
+        print(rng.line(), file=sys.stderr)
+        if rng.without_ax:
+            notice(f"{', '.join(rng.without_ax)}: no ax column, the friction level is read "
+                   "from ay alone")
+    else:
+        notice(f"the design grid is the config's (vx {min(settings.validation_grid.vx):g}-"
+               f"{max(settings.validation_grid.vx):g} m/s, mu <= {settings.mu_max:g}); "
+               "--log LOG spans the vehicle's own range")
+    result = run_design(vehicle, settings, progress=_print_progress, paper_gains=paper_gains,
+                        operating_range=rng)
+    settings = result.settings or settings
     refuse_foreign_file(out, signed_text(GAINS_KIND), overwrite=args.overwrite)  # again
-    write_signed_text(out, GAINS_KIND, lambda tmp: save_yaml(
-        result.gains, tmp, header=("Observer gains designed by `frictionlab design` "
-                                   "(Eqs. 14-16)" if result.outcome != "fallback" else
-                                   "Eq. 22 gains: `frictionlab design` FELL BACK (see "
-                                   "design.fallback_reason)")
-        + "; metrics on the validation grid."))
+    write_signed_text(out, GAINS_KIND, lambda tmp: save_yaml(result.gains, tmp,
+                                                             header=result.header()))
     print(f"RS fraction (validation grid): designed {result.rs_fraction:.5f}, "
           f"paper Eq. 22 {result.rs_fraction_paper_gains:.5f}, "
           f"unit {result.rs_fraction_unit_gains:.5f}; wall time {result.wall_time:.1f} s")
     if result.outcome == "fallback":
-        print(f"warning: the design FELL BACK to the Eq. 22 gains "
-              f"({settings.search.paper_gains}); {out} holds those, not designed gains. "
-              f"Why: {result.fallback_reason}", file=sys.stderr)
+        warning(f"the design FELL BACK to the Eq. 22 gains ({settings.search.paper_gains}); "
+                f"{out} holds those, not designed gains. Why: {result.fallback_reason}")
     elif result.outcome == "compromise":
-        print(f"warning: the designed gains do not beat Eq. 22 on both RS and settling: "
-              f"{result.fallback_reason}", file=sys.stderr)
+        warning(f"the designed gains do not beat Eq. 22 on both RS and settling: "
+                f"{result.fallback_reason}")
+    elif result.notes:  # else they lead the reason above
+        for note in result.notes:
+            warning(note)
     if args.plot:
         from frictionlab.design.plots import plot_fig7
 

@@ -16,6 +16,7 @@ from frictionlab.io.output_files import (
     refuse_output_is_input,
 )
 from frictionlab.logs import read_log
+from frictionlab.messages import command_messages, format_quantity, warning
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -44,10 +45,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+@command_messages
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab identify``."""
     from frictionlab.identification.api import identify
-    from frictionlab.identification.report import refuse_foreign_outputs, write_outputs
+    from frictionlab.identification.report import (
+        mu_bound_lines,
+        refuse_foreign_outputs,
+        write_outputs,
+    )
     from frictionlab.identification.settings import IdentificationSettings
 
     out = Path(args.out)
@@ -79,12 +85,14 @@ def run(args: argparse.Namespace) -> int:
         if p.value is None:
             say(f"  {p.name}: not identifiable ({p.note})")
         else:
-            ci = f" [{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]" if p.ci95 else ""
-            say(f"  {p.name} = {p.value:.5g} {p.unit} +- {p.std_error:.2g}{ci}")
-    for k, v in res.skipped.items():
-        say(f"  not identified: {k}: {v}")
+            say(f"  {p.name} = " + format_quantity(p.value, p.unit, std_error=p.std_error,
+                                                   ci=p.ci95))
+    for line in mu_bound_lines(res):
+        say(f"  {line}")
+    for v in res.skipped.values():  # each reason begins with what it skipped
+        say(f"  not identified: {v}")
     for w in res.warnings:
-        say(f"warning: {w}")
+        warning(w)
     refuse_foreign_outputs(out, args.overwrite)  # again: the fits may have taken minutes
     if args.report is not None:
         prepare_output_folder(args.report, "report", option="--report")

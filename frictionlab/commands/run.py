@@ -9,6 +9,7 @@ from pathlib import Path
 
 from frictionlab.config import load_vehicle
 from frictionlab.errors import FrictionlabError, FrictionlabFailure
+from frictionlab.messages import command_messages
 from frictionlab.pipeline import RUN_STATUS, load_run_settings, run_pipeline
 from frictionlab.simulator.api import load_simulator_settings
 
@@ -31,6 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+@command_messages
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab run``."""
     base = load_vehicle(args.vehicle)

@@ -10,6 +10,7 @@ from frictionlab.config import load_vehicle
 from frictionlab.errors import UserInputError
 from frictionlab.io.output_files import refuse_foreign_file, refuse_output_is_input
 from frictionlab.logs import write_log
+from frictionlab.messages import command_messages
 from frictionlab.simulator.api import is_simulated_log, load_simulator_settings, simulate
 from frictionlab.simulator.scenarios import scenario_descriptions
 
@@ -41,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+@command_messages
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab simulate``."""
     if args.list:

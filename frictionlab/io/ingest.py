@@ -17,8 +17,17 @@ Policy (``docs/log-format.md``, "Bad input", is the user-facing description):
   stays NaN in the log and is flagged ``hold`` (the estimator freezes mu_hat and reports
   ``open_loop``); the first sample after it is flagged ``reset`` (filters restart,
   mu_hat kept);
-- structural problems (empty file, missing required column, non-numeric cell, infinite
-  value, non-monotonic time, implausible magnitude) raise :class:`~frictionlab.io.record.LogError`.
+- isolated spikes -- a few ``+-inf`` or out-of-range samples jumping out of the range and
+  back (:func:`~frictionlab.io.validation.spike_mask`: at most 1 % of a channel, runs of
+  at most 3 samples) -- are rejected, bridged like missing samples and counted in one
+  warning;
+- plausibility cross-checks between channels (wheel speed x radius against vx, ay against
+  vx r, delta against r / vx, channels stuck while their partner moves;
+  :mod:`frictionlab.io.validation`) raise a :class:`~frictionlab.io.record.LogError` for a
+  channel the requested use needs and warn otherwise;
+- structural problems (empty file, missing required column, non-numeric cell, a channel
+  infinite or out of range beyond a few spikes, non-monotonic time) raise
+  :class:`~frictionlab.io.record.LogError`.
 """
 
 from __future__ import annotations
@@ -40,23 +49,36 @@ from frictionlab.io.record import ExtraColumnsWarning, Log, LogError
 from frictionlab.io.validation import (
     MAX_RATE,
     MIN_RATE,
+    Finding,
     check_range,
+    check_stuck,
     check_time,
     check_time_base,
+    check_wheel_speeds,
+    check_yaw,
+    constant_runs,
     first_run,
     format_value,
+    spike_mask,
 )
-from frictionlab.models.signals import CANONICAL_COLUMNS, REQUIREMENTS, required_columns
+from frictionlab.models.signals import (
+    CANONICAL_COLUMNS,
+    METHOD_SENSORS,
+    REQUIREMENTS,
+    USES,
+)
 
 __all__ = [
     "DEFAULT_MAX_BRIDGE",
     "QUALITY_COLUMNS",
     "ChannelInfo",
     "DataQualityWarning",
+    "Finding",
     "IngestResult",
     "Quality",
     "gap_free_log",
     "load_measurements",
+    "refuse_implausible",
 ]
 
 DEFAULT_MAX_BRIDGE = 0.1
@@ -81,7 +103,8 @@ _TABLE_SUFFIXES = (".csv", ".parquet")
 
 
 class DataQualityWarning(UserWarning):
-    """Bridged or held samples, a stuck channel, low speed: the data were usable but imperfect."""
+    """Bridged, held or rejected samples, a stuck channel, a failed cross-check of a channel
+    the use does not require, low speed: the data were usable but imperfect."""
 
 
 def _readonly(a: np.ndarray, dtype: type = bool) -> np.ndarray:
@@ -151,9 +174,11 @@ class ChannelInfo:
     minimum, maximum : float
         Range of the valid values [canonical SI unit].
     n_missing : int
-        Source samples that were NaN / empty.
+        Source samples that were NaN / empty (rejected spikes not counted).
     n_bridged, n_held : int
         Samples of the common time base bridged / left NaN for this channel.
+    n_rejected : int
+        Source samples rejected as isolated spikes (``+-inf`` or out of range).
     """
 
     column: str
@@ -168,6 +193,7 @@ class ChannelInfo:
     n_missing: int
     n_bridged: int
     n_held: int
+    n_rejected: int = 0
 
 
 @dataclass(frozen=True)
@@ -189,6 +215,10 @@ class IngestResult:
         (the file's own time stamps were kept).
     channels : tuple of ChannelInfo
         Per canonical column, what was read.
+    findings : tuple of Finding
+        Failed plausibility cross-checks that were warnings (their channels were not
+        required), and the rejected spikes (check ``"outliers"``); each is also in
+        `warnings`.
     """
 
     log: Log
@@ -197,6 +227,14 @@ class IngestResult:
     channel_map: ChannelMap
     rate: float | None
     channels: tuple[ChannelInfo, ...]
+    findings: tuple[Finding, ...] = ()
+
+    @property
+    def suspect_columns(self) -> tuple[str, ...]:
+        """Columns a failed cross-check blames (rejected spikes aside), in canonical order:
+        e.g. a dead ``tau_s`` a method uses only when present, better left out."""
+        blamed = {c for f in self.findings if f.check != "outliers" for c in f.columns}
+        return tuple(c for c in CANONICAL_COLUMNS if c in blamed)
 
 
 # ----------------------------------------------------------------------------- reading
@@ -204,8 +242,22 @@ class IngestResult:
 
 def _uses(require: str | Iterable[str]) -> tuple[str, ...]:
     uses = (require,) if isinstance(require, str) else tuple(require)
-    required_columns(uses)  # ValueError on an unknown use
+    for use in uses:
+        if use not in REQUIREMENTS and use not in METHOD_SENSORS:
+            raise UserInputError(f"unknown log use {use!r} (known: {', '.join(USES)}, or an "
+                                 f"estimation method: {', '.join(METHOD_SENSORS)})")
     return uses
+
+
+def _needs(use: str) -> tuple[str, ...]:
+    # a method of the sensor table and a use of the same name require the same columns
+    return REQUIREMENTS[use] if use in REQUIREMENTS else METHOD_SENSORS[use].required
+
+
+def _required(uses: Iterable[str]) -> tuple[str, ...]:
+    """Columns the uses (and every use: ``t``) require, in canonical order."""
+    needed = {c for u in ("any", *uses) for c in _needs(u)}
+    return tuple(c for c in CANONICAL_COLUMNS if c in needed)
 
 
 def _listed(names: Iterable[str]) -> str:
@@ -292,12 +344,12 @@ def _check_values(col: str, spec: ChannelSpec, values: np.ndarray, path: Path,
 def _check_required(raw: Mapping[str, object], uses: tuple[str, ...], path: Path,
                     cmap: ChannelMap) -> None:
     present = set(raw) | {"t"}
-    missing = [c for c in required_columns(("any", *uses)) if c not in present]
+    missing = [c for c in _required(uses) if c not in present]
     if not missing:
         return
     groups: dict[tuple[str, ...], list[str]] = {}
     for col in missing:
-        needers = tuple(u for u in uses if u != "any" and col in REQUIREMENTS[u])
+        needers = tuple(u for u in uses if u != "any" and col in _needs(u))
         groups.setdefault(needers or ("every use",), []).append(col)
     parts = [f"{', '.join(map(repr, cols))} (needed for {', '.join(n)})"
              for n, cols in groups.items()]
@@ -314,9 +366,16 @@ def _period(t: np.ndarray) -> float:
     return float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
 
 
-def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float
+def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float,
+           on_grid: bool = False, period: float | None = None,
+           grid_resets: np.ndarray | None = None
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One channel onto the grid: ``(values, bridged, hold, reset)``.
+
+    `on_grid`: `ts` equals `grid` (the file's own time stamps), which spares the
+    searches; `grid_resets` are then the indices after the gaps of `grid`, used when
+    every sample of the channel is valid. `period`: the median interval of the valid
+    samples if the caller has it.
 
     Linear interpolation between consecutive valid samples whose interval is at most
     ``max_bridge + period`` (``period``: the median interval of the valid samples);
@@ -328,13 +387,18 @@ def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float
     """
     n = grid.shape[0]
     valid = np.isfinite(vs)
-    tv, vv = ts[valid], vs[valid]
+    all_valid = bool(valid.all())
+    tv, vv = (ts, vs) if all_valid else (ts[valid], vs[valid])
     bridged = np.zeros(n, dtype=bool)
     reset = np.zeros(n, dtype=bool)
     if tv.shape[0] == 0:
         return np.full(n, np.nan), bridged, np.ones(n, dtype=bool), reset
-    period = _period(tv)
+    period = period if period is not None else _period(tv)
     tol = 1e-9 * max(period, 1e-9)
+    if on_grid and all_valid:  # nothing to interpolate: only the time gaps reset
+        reset[grid_resets if grid_resets is not None else
+              np.flatnonzero(np.diff(tv) > max_bridge + period + tol) + 1] = True
+        return vs, bridged, bridged.copy(), reset
     values = np.interp(grid, tv, vv)
     # up to one period beyond the first/last valid sample the edge value is held (as a
     # sample-and-hold would show it: a slow channel's last sample is still current)
@@ -342,17 +406,17 @@ def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float
     hold = outside.copy()
     if tv.shape[0] > 1:
         d = np.diff(tv)
-        k = np.searchsorted(tv, grid, side="right") - 1
+        # index of the last valid sample at or before each grid point
+        k = (np.cumsum(valid) - 1 if on_grid else np.searchsorted(tv, grid, side="right") - 1)
         kk = np.clip(k, 0, d.shape[0] - 1)
         inside = (k >= 0) & (k < d.shape[0]) & (grid > tv[kk] + tol)
         length = d[kk]
         long_ = length > max_bridge + period + tol
         bridged = inside & ~long_ & (length > 1.5 * period)
         hold |= inside & long_
-        for j in np.flatnonzero(d > max_bridge + period + tol):
-            i = int(np.searchsorted(grid, tv[j + 1] - tol, side="left"))
-            if i < n:
-                reset[i] = True
+        after = np.searchsorted(grid, tv[np.flatnonzero(d > max_bridge + period + tol) + 1]
+                                - tol, side="left")
+        reset[after[after < n]] = True
     first_in = int(np.searchsorted(grid, tv[0] - period - tol, side="left"))
     if 0 < first_in < n:
         reset[first_in] = True
@@ -360,18 +424,20 @@ def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float
     return values, bridged, hold, reset & ~hold
 
 
-def _stuck_runs(t: np.ndarray, v: np.ndarray, min_duration: float
-                ) -> list[tuple[float, float, float]]:
-    """``(t_start, t_end, value)`` of runs of identical valid values lasting >= min_duration."""
-    ok = np.isfinite(v)
-    t, v = t[ok], v[ok]
-    if t.shape[0] < 3:
-        return []
-    edges = np.flatnonzero(np.diff(v) != 0.0)
-    starts = np.r_[0, edges + 1]
-    ends = np.r_[edges, v.shape[0] - 1]
-    return [(float(t[s]), float(t[e]), float(v[s])) for s, e in zip(starts, ends, strict=True)
-            if t[e] - t[s] >= min_duration]
+def _spike_finding(rejected: Mapping[str, np.ndarray], values: Mapping[str, np.ndarray],
+                   rows: bool) -> Finding:
+    """One finding for every channel's rejected spikes (row or sample indices, values)."""
+    parts = []
+    for col, idx in rejected.items():
+        shown = ", ".join(f"{'row' if rows else 'sample'} {int(i)}: {format_value(float(x))}"
+                          for i, x in zip(idx[:3], values[col][:3], strict=False))
+        parts.append(f"{col} {idx.size} ({shown}{', ...' if idx.size > 3 else ''})")
+    total = sum(idx.size for idx in rejected.values())
+    return Finding(
+        "outliers", tuple(rejected),
+        f"rejected {total} isolated implausible sample(s) (+-inf, or a jump out of the "
+        "plausible range and back; at most 1 % of a channel, runs of at most 3) and bridged "
+        f"them like missing samples: {'; '.join(parts)}", fatal=False)
 
 
 def _runs_text(mask: np.ndarray, t: np.ndarray) -> str:
@@ -389,6 +455,8 @@ def load_measurements(
     require: str | Iterable[str] = ("lateral",),
     rate: float | None = None,
     max_bridge: float | None = None,
+    wheel_radius: float | None = None,
+    wheelbase: float | None = None,
 ) -> IngestResult:
     """Read a measurement file into a canonical log with per-sample quality flags.
 
@@ -402,9 +470,12 @@ def load_measurements(
         canonical columns are read in SI units (other columns ignored with an
         :class:`~frictionlab.io.record.ExtraColumnsWarning`).
     require : str or iterable of str
-        Uses (keys of :data:`~frictionlab.models.signals.REQUIREMENTS`) whose columns
-        must be present. Columns other uses need are optional: e.g. without wheel
-        speeds the log still serves lateral estimation.
+        Uses (keys of :data:`~frictionlab.models.signals.REQUIREMENTS`) or estimation
+        methods (keys of :data:`~frictionlab.models.signals.METHOD_SENSORS`) whose
+        required columns must be present and plausible. Columns other uses need are
+        optional: e.g. without wheel speeds the log still serves lateral estimation.
+        A failed plausibility cross-check of a required column is an error; of an
+        optional one, a warning.
     rate : float, optional
         Common time base [Hz]; overrides the map's ``rate``. Without either, the
         file's time stamps are kept when all channels share them (CSV, Parquet, an
@@ -412,6 +483,12 @@ def load_measurements(
     max_bridge : float, optional
         Longest run of missing samples bridged by interpolation [s]; overrides the
         map's ``max_bridge``; default :data:`DEFAULT_MAX_BRIDGE`.
+    wheel_radius : float, optional
+        The vehicle's rolling radius R [m] for the wheel-speed check (``vx`` against
+        ``omega R``); without it R may be anywhere in 0.2-0.5 m.
+    wheelbase : float, optional
+        The vehicle's wheelbase ``a + b`` [m] for the steer-angle check (``delta``
+        against ``r / vx``); without it 2-4 m.
 
     Returns
     -------
@@ -424,8 +501,10 @@ def load_measurements(
         source channel named by the map or a required column is missing (the message
         names it and the use that needs it); a cell is non-numeric (row named); a
         value is infinite or outside the plausible range after conversion (with the
-        unit hint, e.g. "looks like degrees"); time stamps are missing, duplicated or
-        go back (rows named); a required column has no valid sample at all.
+        unit hint, e.g. "looks like degrees") beyond a few isolated spikes; time stamps
+        are missing, duplicated or go back (rows named); a required column has no valid
+        sample at all; a plausibility cross-check of a required column failed (naming
+        the column, the check and the likely cause, e.g. "vx looks like km/h").
     ConfigError
         The channel-map file is invalid (naming the key).
     UserInputError
@@ -439,6 +518,9 @@ def load_measurements(
         raise UserInputError(f"rate must be {MIN_RATE:g}-{MAX_RATE:g} Hz, got {rate!r}")
     if max_bridge is not None and not (np.isfinite(max_bridge) and max_bridge >= 0):
         raise UserInputError(f"max_bridge must be >= 0 s, got {max_bridge!r}")
+    for name, x in (("wheel_radius", wheel_radius), ("wheelbase", wheelbase)):
+        if x is not None and not (np.isfinite(x) and x > 0):
+            raise UserInputError(f"{name} must be > 0 m, got {x!r}")
     cmap = (channel_map if isinstance(channel_map, ChannelMap) or channel_map is None
             else load_channel_map(channel_map))
     notes: list[str] = []
@@ -451,11 +533,25 @@ def load_measurements(
         raise LogError(f"unsupported file extension {path.suffix!r} (expected .csv, .parquet "
                        f"or .mf4)", path)
     _check_required(raw, uses, path, cmap)
-    needed = set(required_columns(("any", *uses)))
-    for col, (_, v) in raw.items():
+    needed = set(_required(uses))
+    rejected: dict[str, np.ndarray] = {}
+    rejected_values: dict[str, np.ndarray] = {}
+    had_nan: set[str] = set()
+    for col, (t, v) in raw.items():
+        if np.isnan(v).any():
+            had_nan.add(col)
+        spikes = spike_mask(col, v)
+        if spikes.any():
+            rejected[col] = np.flatnonzero(spikes)
+            rejected_values[col] = v[spikes]
+            v = np.where(spikes, np.nan, v)
+            raw[col] = (t, v)
         _check_values(col, cmap.channels[col], v, path, cmap)
         if col in needed and not np.isfinite(v).any():
             raise LogError("no valid sample (every value is missing)", path, column=col)
+    findings: list[Finding] = []
+    if rejected:
+        findings.append(_spike_finding(rejected, rejected_values, t_table is not None))
 
     # ---- common time base
     bridge = (max_bridge if max_bridge is not None else
@@ -465,7 +561,8 @@ def load_measurements(
     if not stamps:
         raise LogError("no channels to read", path)
     shared = all(s is stamps[0] or np.array_equal(s, stamps[0]) for s in stamps[1:])
-    if grid_rate is None and shared and stamps:
+    on_grid = grid_rate is None and shared
+    if on_grid:
         grid = stamps[0]
         used_rate = None
         if t_table is None:  # MDF, one time base (a table's 't' was checked when read)
@@ -496,6 +593,9 @@ def load_measurements(
         grid = t0 + np.arange(count) / grid_rate
         used_rate = float(grid_rate)
     n = grid.shape[0]
+    grid_period = _period(grid) if on_grid else None
+    grid_resets = (np.flatnonzero(np.diff(grid) > bridge + grid_period
+                                  + 1e-9 * max(grid_period, 1e-9)) + 1 if on_grid else None)
 
     # ---- per-channel alignment and global flags
     columns: dict[str, np.ndarray] = {"t": grid}
@@ -503,38 +603,60 @@ def load_measurements(
     bridged = np.zeros(n, dtype=bool)
     reset = np.zeros(n, dtype=bool)
     infos = []
+    longest: dict[str, tuple[float, float, float]] = {}
+    stuck_notes: dict[str, str] = {}
     for col, (t, v) in raw.items():
-        values, b, h, r = _align(t, v, grid, bridge)
+        ok = np.isfinite(v)
+        all_ok = bool(ok.all())
+        n_rejected = int(rejected[col].size) if col in rejected else 0
+        tv, vv = (t, v) if all_ok else (t[ok], v[ok])
+        period = grid_period if on_grid and all_ok else _period(tv)
+        values, b, h, r = _align(t, v, grid, bridge, on_grid, period, grid_resets)
         columns[col] = values
         if col in QUALITY_COLUMNS:
             hold |= h
             bridged |= b
             reset |= r
-        ok = np.isfinite(v)
         spec = cmap.channels[col]
         infos.append(ChannelInfo(
-            col, spec.source, spec.describe(), int(v.shape[0]), 1.0 / _period(t[ok])
-            if _period(t[ok]) > 0 else 0.0, float(t[ok][0]) if ok.any() else np.nan,
-            float(t[ok][-1]) if ok.any() else np.nan,
-            float(np.min(v[ok])) if ok.any() else np.nan,
-            float(np.max(v[ok])) if ok.any() else np.nan,
-            int((~ok).sum()), int(b.sum()), int(h.sum())))
-        if col in QUALITY_COLUMNS and b.any():
+            col, spec.source, spec.describe(), int(v.shape[0]),
+            1.0 / period if period > 0 else 0.0,
+            float(tv[0]) if tv.size else np.nan, float(tv[-1]) if tv.size else np.nan,
+            float(vv.min()) if vv.size else np.nan, float(vv.max()) if vv.size else np.nan,
+            int(v.shape[0] - tv.shape[0]) - n_rejected, int(b.sum()), int(h.sum()),
+            n_rejected))
+        if col in QUALITY_COLUMNS and b.any() and col in had_nan:  # spikes alone: one note
             notes.append(f"column {col!r}: short run(s) of missing samples bridged by "
                          f"interpolation: {_runs_text(b, grid)}")
         if col in QUALITY_COLUMNS and h.any():
             notes.append(f"column {col!r}: no data for {_runs_text(h, grid)}: the estimator "
                          "holds mu_hat there (open_loop) and restarts its filters after")
-        if col in QUALITY_COLUMNS and col != "grade":
-            runs = _stuck_runs(t, v, STUCK_AFTER)
-            if runs and not (len(runs) == 1 and runs[0][0] == t[ok][0]
-                             and runs[0][1] == t[ok][-1]):
-                s0, s1, val = max(runs, key=lambda x: x[1] - x[0])
-                notes.append(f"column {col!r}: constant at {format_value(val)} for "
-                             f"{format_value(round(s1 - s0, 6))} s (t = {format_value(s0)}-"
-                             f"{format_value(s1)} s"
-                             f"{f'; {len(runs)} such runs' if len(runs) > 1 else ''}) — "
-                             "a stuck sensor?")
+        if col != "grade" and col != "mu_ref":
+            s0, s1, val = constant_runs(tv, vv, STUCK_AFTER)
+            if s0.size:
+                i = int(np.argmax(s1 - s0))
+                longest[col] = (float(s0[i]), float(s1[i]), float(val[i]))
+            if col in QUALITY_COLUMNS and s0.size and not (
+                    s0.size == 1 and s0[0] == tv[0] and s1[0] == tv[-1]):
+                stuck_notes[col] = (
+                    f"column {col!r}: constant at {format_value(longest[col][2])} for "
+                    f"{format_value(round(longest[col][1] - longest[col][0], 6))} s "
+                    f"(t = {format_value(longest[col][0])}-{format_value(longest[col][1])} s"
+                    f"{f'; {s0.size} such runs' if s0.size > 1 else ''}) — a stuck sensor?")
+
+    # ---- plausibility cross-checks (a required channel: error; else a warning)
+    stuck = check_stuck(columns, longest)
+    dead = {f.columns[0] for f in stuck}
+    # a dead channel fails the ratio checks too: say it once, as dead
+    findings += stuck + [f for f in (*check_wheel_speeds(columns, wheel_radius),
+                                     *check_yaw(columns, wheelbase))
+                         if not set(f.columns) <= dead]
+    notes += [note for col, note in stuck_notes.items() if col not in dead]
+    for f in findings:
+        culprits = [c for c in f.columns if c in needed]
+        if f.fatal and culprits:  # the rule of refuse_implausible
+            raise LogError(f"{f.check}: {f.problem}", path, column=culprits[0])
+    notes += [f.message for f in findings]
     prev_hold = np.r_[False, hold[:-1]]
     reset = (reset | (prev_hold & ~hold)) & ~hold
     if n:
@@ -552,7 +674,34 @@ def load_measurements(
         warnings.warn(f"{path}: {note}", DataQualityWarning, stacklevel=2)
     log = Log(columns, source=path)
     return IngestResult(log, Quality(bridged, hold, reset), tuple(notes), cmap, used_rate,
-                        tuple(infos))
+                        tuple(infos), tuple(findings))
+
+
+def refuse_implausible(result: IngestResult, require: str | Iterable[str]) -> None:
+    """Raise the first failed cross-check of a column that `require` needs.
+
+    For a caller that reads a log leniently (``require="any"``) and picks the method from
+    the columns it finds: the same rule as :func:`load_measurements` with that `require`.
+
+    Parameters
+    ----------
+    result : IngestResult
+        From :func:`load_measurements`.
+    require : str or iterable of str
+        Uses or estimation methods, as for :func:`load_measurements`.
+
+    Raises
+    ------
+    LogError
+        Naming the column, the check and the likely cause.
+    UserInputError
+        An unknown use.
+    """
+    needed = set(_required(_uses(require)))
+    for f in result.findings:
+        culprits = [c for c in f.columns if c in needed]
+        if f.fatal and culprits:
+            raise LogError(f"{f.check}: {f.problem}", result.log.source, column=culprits[0])
 
 
 def gap_free_log(path: str | os.PathLike[str],

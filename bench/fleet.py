@@ -1,0 +1,186 @@
+"""Fleet throughput of ``frictionlab batch`` on a local Dask cluster: 1 and 2 workers in
+one run (prints JSON).
+
+A fleet of a few hundred simulated logs, about an hour of driving in all: a handful of
+scenarios (``daily_driving``, ``lateral_excitation``, ``combined``,
+``straight_accel_snow``) each on its own surfaces and on surfaces 30 % more slippery,
+simulated once, then cut into logs of 6-18 s, each with its own sensor-noise seed
+(:func:`frictionlab.simulator.sensors.apply_sensors`), one in four as CSV, the rest as
+Parquet.  For each worker count a fresh local cluster is started (its start-up is
+reported apart), warmed up on a few logs, then the fleet is run into a new folder
+(nothing skipped) through :func:`frictionlab.fleet.batch.run_batch`, the code of the
+command.
+
+Reported per worker count: logs/s and samples/s over the tasks' wall time; the time
+per log in the tasks themselves (reading, estimating, writing, hashing); the
+overhead per log, ``(workers * wall - sum of read + estimate) / logs`` (everything that
+is not reading and estimating: scheduling, hashing, writing, the record) and the part
+of it outside the tasks, ``(workers * wall - sum of task times) / logs`` (scheduling
+alone); the CPU time of this process (the client and, on a local cluster, the
+scheduler) per log; each worker's peak resident memory, and the largest log's size in
+memory.
+The machine's load average is reported before and after: this 2-core machine is shared.
+
+Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from frictionlab.config import load_gains, load_vehicle
+from frictionlab.errors import FrictionlabFailure
+from frictionlab.estimate_job import EstimateConfigs
+from frictionlab.fleet.batch import run_batch
+from frictionlab.fleet.inputs import expand_logs, log_jobs
+from frictionlab.io.writer import write_log
+from frictionlab.settings_files import load_estimator_settings
+from frictionlab.simulator.api import load_simulator_settings
+from frictionlab.simulator.engine import simulate_scenario
+from frictionlab.simulator.scenarios import build_scenario
+from frictionlab.simulator.sensors import apply_sensors
+
+SCENARIOS = ("daily_driving", "lateral_excitation", "combined", "straight_accel_snow")
+SLIPPERY = 0.7
+"""Friction factor of the second surface set of each scenario."""
+
+
+def _bases(veh, cfg) -> list[tuple[str, dict]]:
+    """(name, truth) of every scenario on both surface sets (a failed one is left out)."""
+    out = []
+    for name in SCENARIOS:
+        scn = build_scenario(name, veh)
+        for factor in (1.0, SLIPPERY):
+            try:
+                res = simulate_scenario(veh, replace(scn, patch_mus=tuple(
+                    factor * m for m in scn.patch_mus)), cfg)
+            except FrictionlabFailure:  # spun out or stopped on the slippery set
+                continue
+            out.append((f"{name}-mu{factor:g}", {k: np.asarray(v) for k, v in res.truth.items()}))
+    return out
+
+
+def make_fleet(folder: Path, n_logs: int, hours: float, seed: int = 0) -> dict:
+    """Write the fleet's logs into ``folder``; returns what was made."""
+    veh = load_vehicle("jaguar_s_type")
+    cfg = load_simulator_settings()
+    bases = _bases(veh, cfg)
+    rng = np.random.default_rng(seed)
+    mean = 3600.0 * hours / n_logs
+    lengths = rng.uniform(0.5 * mean, 1.5 * mean, n_logs)
+    rate = cfg.sensors.rate
+    samples, largest, data = 0, 0, 0
+    for i, length in enumerate(lengths):
+        name, truth = bases[i % len(bases)]
+        n_total = len(truth["t"])
+        n = min(int(length * rate), n_total)
+        i0 = int(rng.integers(0, n_total - n + 1))
+        window = {k: v[i0:i0 + n] for k, v in truth.items()}
+        window["t"] = window["t"] - window["t"][0]
+        log = apply_sensors(window, replace(cfg.sensors, seed=1000 + i))
+        suffix = "csv" if i % 4 == 0 else "parquet"
+        path = folder / f"car{i % 7}" / f"{i:04d}-{name}.{suffix}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_log(log, path)
+        samples += n
+        size = sum(np.asarray(v).nbytes for v in log.values())
+        largest, data = max(largest, size), data + size
+    return {"logs": n_logs, "samples": samples, "hours": samples / rate / 3600.0,
+            "bases": [b for b, _ in bases], "largest_log_mb": largest / 2**20,
+            "data_mb": data / 2**20}
+
+
+def _rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs) -> dict:
+    """Start a cluster of ``workers``, warm it up, run the fleet; the numbers."""
+    from distributed import Client, LocalCluster
+
+    t0 = time.perf_counter()
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    client = Client(cluster)
+    start_s = time.perf_counter() - t0
+    try:
+        t0 = time.perf_counter()
+        run_batch(warmup, out / "warmup", configs, client, progress=False)
+        warm_s = time.perf_counter() - t0
+        rss_idle = client.run(_rss_mb)
+        res = run_batch(jobs, out / "fleet", configs, client, progress=False)
+        rss_peak = client.run(_rss_mb)
+    finally:
+        client.close()
+        cluster.close()
+    rows = [r for r in res.rows if r["status"] == "ok"]
+    n = len(res.rows)
+    task_s = sum(r["seconds"] for r in rows)
+    read_est_s = sum(r["read_s"] + r["run_s"] for r in rows)
+    samples = sum(r["n_samples"] for r in rows)
+    return {
+        "workers": workers, "cluster_start_s": start_s, "warmup_s": warm_s,
+        "build_and_ship_s": res.setup_s, "wall_s": res.seconds, "ok": len(rows),
+        "failed": res.count("failed"), "skipped": res.count("skipped"),
+        "logs_per_s": n / res.seconds, "samples_per_s": samples / res.seconds,
+        "task_ms_per_log": 1e3 * task_s / n,
+        "read_ms_per_log": 1e3 * sum(r["read_s"] for r in rows) / n,
+        "estimate_ms_per_log": 1e3 * sum(r["run_s"] for r in rows) / n,
+        "write_ms_per_log": 1e3 * sum(r["write_s"] for r in rows) / n,
+        "overhead_ms_per_log": 1e3 * (workers * res.seconds - read_est_s) / n,
+        "scheduling_ms_per_log": 1e3 * (workers * res.seconds - task_s) / n,
+        "client_and_scheduler_cpu_ms_per_log": 1e3 * res.client_cpu_s / n,
+        "worker_rss_idle_mb": sorted(rss_idle.values()),
+        "worker_rss_peak_mb": sorted(rss_peak.values()),
+        "worker_rss_growth_mb": max(rss_peak[a] - rss_idle.get(a, 0.0) for a in rss_peak),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--logs", type=int, default=300)
+    ap.add_argument("--hours", type=float, default=1.0, help="driving in all [h]")
+    ap.add_argument("--workers", default="1,2", help="worker counts, comma separated")
+    ap.add_argument("--gains", default="designed_jaguar_s_type")
+    args = ap.parse_args()
+    counts = [int(w) for w in args.workers.split(",")]
+    result: dict = {"python": platform.python_version(), "machine": platform.machine(),
+                    "cpus": os.cpu_count(), "load_before": list(os.getloadavg())}
+    configs = EstimateConfigs(load_vehicle("jaguar_s_type"), load_gains(args.gains),
+                              load_estimator_settings(None))
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        result["fleet"] = make_fleet(tmp / "logs", args.logs, args.hours)
+        result["fleet"]["make_s"] = time.perf_counter() - t0
+        jobs = log_jobs(expand_logs([str(tmp / "logs")]))
+        warmup = jobs[:4]
+        runs = [run_one(w, jobs, warmup, tmp / f"w{w}", configs) for w in counts]
+    result["runs"] = runs
+    result["load_after"] = list(os.getloadavg())
+    by = {r["workers"]: r for r in runs}
+    if 1 in by and 2 in by:
+        result["speedup_2_over_1"] = by[2]["logs_per_s"] / by[1]["logs_per_s"]
+    result["targets"] = {
+        "speedup_ge_1.8": result.get("speedup_2_over_1", 0.0) >= 1.8,
+        "overhead_le_50_ms_per_log": all(r["overhead_ms_per_log"] <= 50.0 for r in runs),
+        "worker_growth_below_fleet_data": all(
+            r["worker_rss_growth_mb"] < result["fleet"]["data_mb"] for r in runs),
+    }
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""The CLI imports only what the command that runs needs (``frictionlab --version`` nothing
+heavy, ``estimate`` not the simulator, the pipeline or matplotlib, ``batch --help`` not
+Dask), checked on ``sys.modules`` of a fresh interpreter rather than by timing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+from frictionlab.cli import COMMANDS, build_parser
+
+HEAVY = ("numpy", "casadi", "pyarrow", "yaml", "matplotlib", "scipy", "pandas", "dask",
+         "distributed")
+
+
+def _modules_after(argv: list[str]) -> set[str]:
+    """The modules a fresh interpreter has loaded after ``frictionlab ARGV``."""
+    code = ("import json, sys\nfrom frictionlab.cli import main\ntry:\n"
+            f"    main({argv!r})\nexcept SystemExit:\n    pass\n"
+            "sys.stdout.write('\\n' + json.dumps(sorted(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return set(json.loads(out.stdout.splitlines()[-1]))
+
+
+def _top(modules: set[str]) -> set[str]:
+    return {m.split(".")[0] for m in modules}
+
+
+def test_version_and_help_load_no_command_and_nothing_heavy():
+    for argv in (["--version"], ["--help"]):
+        loaded = _modules_after(argv)
+        assert not _top(loaded) & set(HEAVY), argv
+        assert not {m for m in loaded if m.startswith("frictionlab.commands.")}, argv
+
+
+def test_estimate_loads_its_command_only():
+    loaded = _modules_after(["estimate", "--help"])
+    assert "frictionlab.commands.estimate" in loaded
+    assert not {m for m in loaded if m.startswith("frictionlab.commands.")} - {
+        "frictionlab.commands.estimate"}
+    for absent in ("frictionlab.simulator", "frictionlab.pipeline", "frictionlab.report",
+                   "matplotlib", "scipy", "distributed"):
+        assert absent not in loaded
+
+
+def test_batch_help_loads_neither_dask_nor_the_estimator():
+    loaded = _modules_after(["batch", "--help"])
+    assert "frictionlab.commands.batch" in loaded
+    assert not _top(loaded) & set(HEAVY)
+
+
+def test_the_static_help_table_matches_each_command():
+    for name, text in COMMANDS.items():
+        sub = next(a for a in build_parser(name)._actions
+                   if isinstance(a, argparse._SubParsersAction))
+        helps = {a.dest: a.help for a in sub._choices_actions}
+        assert helps[name] == text, name

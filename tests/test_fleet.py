@@ -1,0 +1,278 @@
+"""``frictionlab batch`` on a small local Dask cluster: outcomes, resumption, faults, and
+equality with ``frictionlab estimate``; the shipping of the compiled estimator; inputs.
+
+The fleet is 20 short logs (3 s of the simulated slalom ``lateral_excitation`` each, CSV
+and Parquet,
+in three car folders) of which two are malformed.  One cluster of two worker processes
+serves the module; the first run starts its own (``--workers``), as a user's would.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+import pytest
+from runtime_support import GAINS
+
+from frictionlab.cli import main
+from frictionlab.errors import FrictionlabFailure
+from frictionlab.estimate_job import EstimateConfigs
+from frictionlab.estimates import ESTIMATE_COLUMNS, EXTRA_COLUMNS, read_estimate
+from frictionlab.fleet.inputs import expand_logs, log_jobs, partition_name
+from frictionlab.io.writer import write_log
+
+distributed = pytest.importorskip("distributed")
+
+METHOD = "lateral"
+"""The fleet tests' method: it has no fallback, so the shared ``estimator_lib`` build
+is the only one the run needs (the default method would also build the force-only EKF,
+a compile of several seconds; :func:`test_needed_kinds_follow_the_method_selection`)."""
+N_GOOD, WINDOW, STRIDE = 18, 300, 330
+"""18 logs of 300 samples (3 s at 100 Hz), 3.3 s apart in the simulated slalom."""
+ATOL = 1e-12
+"""Tolerance of batch against estimate: the same code and library, so in fact equal."""
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory, simulated):
+    """``(root, good logs, bad logs)``: the fleet's folder and its log files."""
+    root = tmp_path_factory.mktemp("fleet") / "logs"
+    _, res = simulated("lateral_excitation")
+    log = {k: np.asarray(v) for k, v in res.log.items()}
+    good = []
+    for i in range(N_GOOD):
+        cols = {k: v[i * STRIDE:i * STRIDE + WINDOW] for k, v in log.items()}
+        cols["t"] = cols["t"] - cols["t"][0]
+        path = root / f"car{i % 3}" / f"drive_{i:02d}.{'csv' if i % 2 else 'parquet'}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        good.append(write_log(cols, path))
+    broken = root / "car0" / "broken.csv"
+    text = write_log({k: v[:WINDOW] for k, v in log.items()}, broken).read_text()
+    lines = text.splitlines()
+    lines[5] = "x" + lines[5][1:]  # a non-numeric time stamp in data row 4
+    broken.write_text("\n".join(lines) + "\n")
+    no_speed = write_log({k: v[:WINDOW] for k, v in log.items() if k != "vx"},
+                         root / "car1" / "no_speed.parquet")
+    return root, good, [broken, no_speed]
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A local cluster of two worker processes (one thread each), with its own cache."""
+    os.environ["FRICTIONLAB_CACHE"] = str(tmp_path_factory.mktemp("fleet-cache"))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address="127.0.0.1:0") as c:
+        yield c
+    del os.environ["FRICTIONLAB_CACHE"]
+
+
+@pytest.fixture(scope="module")
+def reference(fleet, estimator_lib, tmp_path_factory):
+    """``frictionlab estimate`` of every good log (Parquet output), by path."""
+    out = tmp_path_factory.mktemp("reference")
+    refs = {}
+    for i, path in enumerate(fleet[1]):
+        est = out / f"{i}.parquet"
+        assert main(["estimate", str(path), "--method", METHOD, "--gains", GAINS,
+                     "--lib", str(estimator_lib), "--out", str(est)]) == 0
+        refs[str(path)] = read_estimate(est)
+    return refs
+
+
+def _batch(fleet, lib, out, *where) -> int:
+    return main(["batch", str(fleet[0]), "--method", METHOD, "--gains", GAINS,
+                 "--lib", str(lib), "--out", str(out), *where])
+
+
+def _rows(out: Path) -> list[dict]:
+    return pq.read_table(out / "summary.parquet").to_pylist()
+
+
+def _assert_equal_to_estimate(out: Path, rows: list[dict], reference) -> None:
+    for row in rows:
+        if row["status"] == "failed":
+            continue
+        got = read_estimate(out / "estimates" / row["partition"] / "part-0.parquet")
+        want = reference[row["log"]]
+        for c in ESTIMATE_COLUMNS + EXTRA_COLUMNS:
+            a, b = getattr(got, c), getattr(want, c)
+            if b is None:
+                assert a is None, (row["log"], c)
+            else:
+                np.testing.assert_allclose(a, b, rtol=0, atol=ATOL, err_msg=f"{row['log']} {c}")
+        assert row["n_samples"] == WINDOW
+        np.testing.assert_allclose(row["mu_hat_median"], np.median(want.mu_hat), rtol=0,
+                                   atol=ATOL)
+
+
+@pytest.mark.slow
+def test_a_fleet_with_two_bad_logs_then_a_rerun_that_skips_what_is_done(
+        fleet, estimator_lib, reference, cluster, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _batch(fleet, estimator_lib, out, "--workers", "2") == 0
+    err = capsys.readouterr().err
+    assert "18 ok, 0 skipped, 2 failed of 20 logs" in err
+    rows = _rows(out)
+    assert [r["log"] for r in rows] == [g for g, _ in expand_logs([str(fleet[0])])]
+    status = {Path(r["log"]).name: r["status"] for r in rows}
+    assert sum(s == "ok" for s in status.values()) == N_GOOD
+    messages = {Path(r["log"]).name: r["message"] for r in rows if r["status"] == "failed"}
+    assert set(messages) == {"broken.csv", "no_speed.parquet"}
+    assert "row 4" in messages["broken.csv"] and messages["broken.csv"].startswith("error: ")
+    assert "'vx'" in messages["no_speed.parquet"]
+    for r in rows:
+        fractions = sum(r[f"mode_{m}"] or 0.0 for m in
+                        ("lateral", "aligning_peak", "long_small_slip", "long_large_slip",
+                         "open_loop"))
+        assert fractions == pytest.approx(1.0 if r["status"] == "ok" else 0.0, abs=1e-12)
+    _assert_equal_to_estimate(out, rows, reference)
+    lateral = [r["mode_lateral"] for r in rows if r["status"] == "ok"]
+    assert sum(f > 0.3 for f in lateral) >= N_GOOD // 2  # the observer ran: not trivially equal
+
+    dataset = ds.dataset(out / "estimates", format="parquet", partitioning="hive")
+    table = dataset.to_table()
+    assert table.num_rows == N_GOOD * WINDOW
+    assert len(set(table["log"].to_pylist())) == N_GOOD
+    assert set(ESTIMATE_COLUMNS + EXTRA_COLUMNS) <= set(table.column_names)
+    html = (out / "report.html").read_text()
+    assert "broken.csv" in html and "no_speed.parquet" in html and "data:image/png" in html
+
+    parts = {p: p.read_bytes() for p in (out / "estimates").glob("*/part-0.parquet")}
+    assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
+    assert "0 ok, 18 skipped, 2 failed of 20 logs" in capsys.readouterr().err
+    again = _rows(out)
+    assert [r["status"] for r in again] == [{"ok": "skipped"}.get(r["status"], r["status"])
+                                            for r in rows]
+    for a, b in zip(again, rows, strict=True):
+        assert (a["n_samples"], a["mu_hat_median"], a["message"]) == (
+            b["n_samples"], b["mu_hat_median"], b["message"])
+    assert {p: p.read_bytes() for p in parts} == parts  # skipped: not rewritten
+
+    changed = fleet[1][3]  # one log's content changes: that one log is estimated again
+    backup = changed.read_bytes()
+    try:
+        write_log({k: np.asarray(v) * (1.0 if k == "t" else 1.001)
+                   for k, v in read_estimate_log(changed).items()}, changed)
+        assert _batch(fleet, estimator_lib, out, "--scheduler",
+                      cluster.scheduler_address) == 0
+        assert "1 ok, 17 skipped, 2 failed" in capsys.readouterr().err
+    finally:
+        changed.write_bytes(backup)
+
+
+def read_estimate_log(path: Path) -> dict:
+    from frictionlab.logs import read_log
+
+    log = read_log(path)
+    return {k: log[k] for k in log}
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_run_loses_no_result(fleet, estimator_lib, reference, cluster,
+                                                 tmp_path, capsys):
+    from fleet_support import KillOnce
+
+    flag = tmp_path / "killed"
+    client = distributed.Client(cluster)
+    before = set(client.run(os.getpid).values())
+    client.register_plugin(KillOnce(str(flag), 7), name="kill-once")  # the 8th log
+    try:
+        out = tmp_path / "run"
+        assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
+        assert "18 ok, 0 skipped, 2 failed of 20 logs" in capsys.readouterr().err
+        assert flag.exists()  # a worker did die while running the 8th log
+        assert int(flag.read_text()) in before
+        _assert_equal_to_estimate(out, _rows(out), reference)
+        client.wait_for_workers(2, timeout=60)
+        assert set(client.run(os.getpid).values()) != before  # one was replaced
+    finally:
+        client.unregister_worker_plugin("kill-once")
+        client.close()
+
+
+def test_without_dask_the_command_names_the_extra(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert main(["batch", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert 'pip install "frictionlab[fleet]"' in err and err.count("\n") == 1
+
+
+def test_log_arguments_expand_to_files_once_and_never_into_the_output(tmp_path):
+    (tmp_path / "a" / ".hidden").mkdir(parents=True)
+    for name in ("a/x.csv", "a/y.parquet", "a/notes.txt", "a/.hidden/z.csv", "b.mf4",
+                 "a/.x.csv.frictionlab-tmp-0123abcd"):
+        (tmp_path / name).write_text("")
+    out = tmp_path / "a" / "run"
+    (out / "estimates").mkdir(parents=True)
+    (out / "estimates" / "part.parquet").write_text("")
+    found = expand_logs([str(tmp_path / "a"), str(tmp_path / "a" / "x.csv"),
+                         str(tmp_path / "*.mf4")], exclude=out)
+    assert [g for g, _ in found] == [str(tmp_path / "a" / "x.csv"),
+                                     str(tmp_path / "a" / "y.parquet"), str(tmp_path / "b.mf4")]
+    with pytest.raises(ValueError, match="no such file or folder"):
+        expand_logs([str(tmp_path / "missing.csv")])
+    with pytest.raises(ValueError, match="matches no log"):
+        expand_logs([str(tmp_path / "*.parquet")])
+    jobs = log_jobs(found)
+    assert [j.index for j in jobs] == [0, 1, 2]
+    assert jobs[0].partition.startswith("x.csv-") and len(set(j.partition for j in jobs)) == 3
+
+
+def test_partitions_differ_for_equal_names_and_stay_put(tmp_path):
+    a, b = tmp_path / "car1" / "drive=1 .csv", tmp_path / "car2" / "drive=1 .csv"
+    assert partition_name(a) != partition_name(b)
+    assert partition_name(a) == partition_name(tmp_path / "car1" / ".." / "car1" / a.name)
+    assert set(partition_name(a)) <= set("abcdefghijklmnopqrstuvwxyz0123456789._-")
+
+
+def test_needed_kinds_follow_the_method_selection():
+    from frictionlab.fleet.builds import needed_kinds
+
+    assert needed_kinds(None) == needed_kinds("integrated") == ["integrated", "ekf_force"]
+    assert needed_kinds("lateral") == ["integrated"]
+    assert needed_kinds("ekf") == ["ekf", "ekf_force"]
+    assert needed_kinds("force") == ["ekf_force"]
+
+
+def _configs():
+    from frictionlab.config import load_gains, load_vehicle
+    from frictionlab.settings_files import load_estimator_settings
+
+    return EstimateConfigs(load_vehicle(None), load_gains(GAINS), load_estimator_settings(None))
+
+
+def test_a_shipped_build_is_verified_before_it_is_written_or_loaded(estimator_lib, tmp_path):
+    from frictionlab.fleet.builds import BuildPackage, install_build
+    from frictionlab.runtime.api import Estimator
+    from frictionlab.runtime.codegen import read_manifest
+    from frictionlab.runtime.native import LibraryModifiedError
+
+    manifest = read_manifest(estimator_lib)
+    lib = (estimator_lib / manifest["library"]["file"]).read_bytes()
+    elsewhere = str(tmp_path / "not-on-this-worker")
+    cache = tmp_path / "cache"
+    tampered = BuildPackage("integrated", elsewhere, manifest, lib[:-1] + bytes([lib[-1] ^ 1]))
+    with pytest.raises(LibraryModifiedError, match="not loaded"):
+        install_build(tampered, _configs(), cache)
+    assert not cache.exists() or not any(cache.iterdir())
+    other = BuildPackage("integrated", elsewhere, {**manifest, "build_key": "0" * 64}, lib)
+    with pytest.raises(FrictionlabFailure, match="not for this worker"):
+        install_build(other, _configs(), cache)
+
+    good = BuildPackage("integrated", elsewhere, manifest, lib)
+    folder = install_build(good, _configs(), cache)
+    assert folder.parent == cache and folder.name == manifest["build_key"][:16]
+    assert hashlib.sha256((folder / manifest["library"]["file"]).read_bytes()).hexdigest() \
+        == manifest["library"]["sha256"]
+    assert install_build(good, _configs(), cache) == folder  # found in the cache
+    assert install_build(BuildPackage("integrated", str(estimator_lib), manifest, b""),
+                         _configs(), cache) == estimator_lib  # the client's folder, seen
+    c = _configs()
+    with Estimator(c.vehicle, c.gains, c.settings, "c", folder, METHOD) as est:
+        assert est.build.reused and est.build.folder == folder
