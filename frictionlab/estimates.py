@@ -13,7 +13,8 @@ Two formats, chosen by the suffix:
   float64: ``0.1``, ``150.0``, ``1e-05``, ``nan``), ``mode`` by name
   (:data:`frictionlab.runtime.modes.MODES`), ``rejected`` as an integer.  Formatted by
   Arrow in columns (:func:`float_text`), not per value in Python: a 1-hour 100 Hz
-  estimate (360 000 rows) takes about 0.1 s instead of 2 s.
+  estimate (360 000 rows) took 0.7-1.4 s instead of 4.7 s on the loaded 2-core machine
+  of 2026-12-17 (Parquet: 0.1 s).
 - ``.parquet``: the same columns, float64 (``rejected`` int64, ``mode`` dictionary
   encoded strings), with the key ``frictionlab`` in the file's metadata naming it an
   estimate (:func:`is_estimate_file`); the format of ``frictionlab batch``'s dataset.

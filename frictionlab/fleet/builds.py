@@ -17,7 +17,8 @@ the configs, frictionlab's model and runtime code, CasADi's version, the compile
 flags and the platform, so a worker with other code or another platform refuses the
 package instead of loading a library built for something else.  The library is then
 loaded by :class:`frictionlab.runtime.native.NativeEstimator`, which verifies the sha256
-once more: a worker never loads an unverified library, and never compiles.
+once more: a worker never loads an unverified library, and compiles nothing that was
+shipped.
 """
 
 from __future__ import annotations

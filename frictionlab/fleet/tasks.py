@@ -207,8 +207,11 @@ def process_log(job: LogJob, spec: RunSpec, estimators: Estimators, worker: str 
         row["seconds"] = time.perf_counter() - t0
         record = {k: v for k, v in row.items() if k not in ("worker",)}
         record.update(part_bytes=part.stat().st_size, run_id=spec.run_id)
+        # no fsync: the estimate file is on disk already (atomic_file synced it), so a
+        # record lost in a crash only makes the next run redo this log
         write_text_atomic(folder / RECORD,
-                          json.dumps(sign_json(record, RECORD_KIND), indent=1) + "\n")
+                          json.dumps(sign_json(record, RECORD_KIND), indent=1) + "\n",
+                          fsync=False)
         row.update(status="ok", message="")
         return row
     except UserInputError as exc:
