@@ -41,8 +41,9 @@ class OperatingRange:
         Ends of the speed range [m/s]: the ``speed_quantiles`` of ``vx`` over the
         samples at or above ``min_speed``.
     utilisation : float
-        The ``utilisation_quantile`` of ``sqrt(ax^2 + ay^2) / g`` after the low-pass [-]:
-        a lower bound of the road's mu (``ay`` alone when a log has no ``ax``).
+        The ``utilisation_quantile`` of ``sqrt(ax^2 + ay^2) / g`` after the low-pass [-],
+        of the log where it is largest: a lower bound of the road's mu (``ay`` alone
+        when a log has no ``ax``).
     mu_max : float
         Upper end of the design's mu range [-]: ``utilisation (1 + mu_margin)`` rounded
         up to ``mu_step``, at least the configured ``mu_max``.
@@ -124,12 +125,13 @@ def operating_range(logs: Sequence[Log], settings: OperatingRangeSettings,
         speeds.append(vx[moving])
         dt = sample_time(np.asarray(log.t, float), log.source)
         ok = moving & np.isfinite(ax) & np.isfinite(ay)
-        for a, b in runs(ok):
-            if (b - a) * dt < MIN_RUN_S:
-                continue
-            axf = lowpass(ax[a:b], dt, settings.lowpass_hz)
-            ayf = lowpass(ay[a:b], dt, settings.lowpass_hz)
-            utils.append(np.hypot(axf, ayf) / GRAVITY)
+        # each finite run apart: a held gap is NaN, and filtfilt would spread it
+        mine = [np.hypot(lowpass(ax[a:b], dt, settings.lowpass_hz),
+                         lowpass(ay[a:b], dt, settings.lowpass_hz)) / GRAVITY
+                for a, b in runs(ok) if (b - a) * dt >= MIN_RUN_S]
+        if mine:  # per log: a short hard log is not diluted by long gentle ones
+            utils.append(float(np.quantile(np.concatenate(mine),
+                                           settings.utilisation_quantile)))
     names = tuple(_name(lg, i) for i, lg in enumerate(logs))
     vx_all = np.concatenate(speeds)
     if vx_all.size == 0 or not utils:
@@ -137,7 +139,7 @@ def operating_range(logs: Sequence[Log], settings: OperatingRangeSettings,
                              f"min_speed = {settings.min_speed:g} m/s: no operating range")
     lo_q, hi_q = settings.speed_quantiles
     vx_min, vx_max = (float(v) for v in np.quantile(vx_all, [lo_q, hi_q]))
-    util = float(np.quantile(np.concatenate(utils), settings.utilisation_quantile))
+    util = max(utils)
     step = settings.mu_step
     # the rounding up must not add a step for a product that is a multiple already
     raised = math.ceil(round(util * (1.0 + settings.mu_margin) / step, 9)) * step

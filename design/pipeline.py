@@ -61,6 +61,10 @@ class DesignResult:
         One sentence per start whose SQP did not beat its start
         (:meth:`~frictionlab.design.search.StartResult.stall_note`): the gains are then
         the start's (or its k4 repair), not the optimiser's.
+    notices : tuple of str
+        Information on the search that is no problem of the gains: a start that beat
+        its start but stopped at ``max_iter`` (not converged), a search whose final
+        iterate lost most of its best's RS (a failed line-search step taken).
     settings : DesignSettings or None
         The settings the design ran with (the grid of ``operating_range`` applied).
     operating_range : OperatingRange or None
@@ -77,6 +81,7 @@ class DesignResult:
     outcome: str = "designed"
     fallback_reason: str = ""
     notes: tuple[str, ...] = ()
+    notices: tuple[str, ...] = ()
     settings: DesignSettings | None = None
     operating_range: OperatingRange | None = None
 
@@ -289,7 +294,7 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
         "rs_fraction_optimisation_grid": float(r.best_rs_fraction),
         "settling_s": float(r.settling) if np.isfinite(r.settling) else None,
         "k4_factor": float(r.k4_factor), "rejection": r.rejection or None,
-        "improved_on_start": r.improved,
+        "improved_on_start": r.improved, "collapsed": r.collapsed,
         "rs_fraction_start": float(r.rs_fraction_initial),
         "rs_fraction_best_iterate": float(r.rs_fraction_best_iterate),
         "wall_time_s": round(float(r.wall_time), 2)} for r in results}
@@ -315,7 +320,26 @@ def run_design(vehicle: VehicleParameters, settings: DesignSettings,
                         rs_fraction_unit_gains=frac_unit, q_positive_unit_gains=q_pos,
                         starts=tuple(results), wall_time=wall,
                         outcome=outcome, fallback_reason=reason, notes=notes,
+                        notices=_search_notices(results, settings.search.max_iter),
                         settings=settings, operating_range=operating_range)
+
+
+def _search_notices(results: list[StartResult], max_iter: int) -> tuple[str, ...]:
+    """The :attr:`DesignResult.notices` of the starts."""
+    out = []
+    for r in results:
+        if r.collapsed:
+            out.append(f"the SQP from start '{r.start}' ended at exact RS {r.rs_fraction:.4f}, "
+                       f"far below its best iterate's {r.rs_fraction_best_iterate:.4f} (the "
+                       "selection takes the best admissible iterate): a step that failed "
+                       "the line search was taken; search.merit_memory: 1 with "
+                       "search.max_iter_ls: 20 avoids that (docs/design.md)")
+        if r.hit_iteration_limit and r.improved:
+            out.append(f"the SQP from start '{r.start}' beat its start (exact RS "
+                       f"{r.rs_fraction_initial:.4f} -> {r.rs_fraction_best_iterate:.4f} on "
+                       f"the optimisation grid) but stopped at its iteration limit "
+                       f"(max_iter = {max_iter}, KKT {r.kkt:.1e}): not converged")
+    return tuple(out)
 
 
 def _fallback_reason(results: list[StartResult], best: StartResult) -> str:

@@ -38,6 +38,10 @@ IMPROVEMENT_TOL = 1e-9
 """An iterate beats its start if its exact RS fraction is larger by more than this (the
 rounding of a weighted mean) [-]."""
 
+COLLAPSE_RATIO = 0.5
+"""A search *collapsed* if its final exact RS fraction is below this share of its best
+iterate's: sqpmethod takes a step that fails the line search anyway (docs/design.md)."""
+
 
 @dataclass(frozen=True)
 class SearchProgress:
@@ -132,6 +136,11 @@ class StartResult:
     def hit_iteration_limit(self) -> bool:
         """The solver stopped at ``max_iter``."""
         return self.status in ITERATION_LIMIT
+
+    @property
+    def collapsed(self) -> bool:
+        """The final iterate lost most of the best iterate's RS (:data:`COLLAPSE_RATIO`)."""
+        return self.rs_fraction < COLLAPSE_RATIO * self.rs_fraction_best_iterate
 
     @property
     def improved(self) -> bool:

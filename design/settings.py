@@ -177,12 +177,12 @@ class SearchSettings:
                                   "log10 k4", ge=1e-6, le=1.0)
     temperature: float = _opt(1.0, "1/s", "logistic width on the normalised margin",
                               ge=1e-6, le=1e6)
-    max_iter_ls: int = _opt(20, "-", "sqpmethod: backtracking steps of the line search; "
+    max_iter_ls: int = _opt(3, "-", "sqpmethod: backtracking steps of the line search; "
                             "when none satisfies Armijo the last is taken anyway (CasADi's "
-                            "default 3 took a step that lost 87 % of RS, docs/design.md)",
+                            "default 3; 20 with merit_memory 1: docs/design.md)",
                             ge=1, le=100)
-    merit_memory: int = _opt(1, "-", "sqpmethod: merit values the Armijo test compares "
-                             "with (1: monotone; CasADi's default 4: non-monotone)",
+    merit_memory: int = _opt(4, "-", "sqpmethod: merit values the Armijo test compares "
+                             "with (CasADi's default 4: non-monotone; 1: monotone)",
                              ge=1, le=100)
     starts: tuple[str, ...] = field(default=("paper", "unit"), metadata={
         "doc": "named starts", "choices": NAMED_STARTS, "min_items": 0})

@@ -97,12 +97,15 @@ def test_standing_samples_are_not_the_range():
     assert rng.n_samples == 18000
 
 
-def test_several_logs_are_pooled_and_ax_is_optional():
-    slow = _track_log(peak_g=0.5, with_ax=False, name="slow.csv")
-    rng = operating_range([slow, _track_log()], RULES, mu_floor=1.0)
-    assert rng.mu_max == pytest.approx(1.2, abs=1e-12)  # the harder log sets it
+def test_the_hardest_log_sets_mu_and_ax_is_optional():
+    """A 2 s log at 1.12 g beside a 400 s one at 0.5 g: the quantile is per log, so the
+    short one sets mu_max = 1.2 (pooled samples would give 1.065 g -> 1.15, measured)."""
+    slow = _track_log(peak_g=0.5, duration=400.0, with_ax=False, name="slow.csv")
+    rng = operating_range([slow, _track_log(duration=2.0)], RULES, mu_floor=1.0)
+    assert rng.utilisation == pytest.approx(1.12, rel=0.005)
+    assert rng.mu_max == pytest.approx(1.2, abs=1e-12)
     assert rng.without_ax == ("slow.csv",)
-    assert rng.n_samples == 40000
+    assert rng.n_samples == 40200
 
 
 def test_acceleration_in_the_wrong_unit_is_refused():
@@ -163,6 +166,21 @@ def test_stall_rules():
     assert "0.5700 on the optimisation grid" in at_limit.stall_note(30)
     early = _start(0.57, 0.40, "Search_Direction_Becomes_Too_Small")
     assert "stopped (Search_Direction_Becomes_Too_Small)" in early.stall_note(30)
+
+
+def test_notices_of_a_collapsed_and_of_an_unconverged_search():
+    """The track car's default search: best iterate 0.577, final 0.080 (collapsed, and
+    beaten its start 0.574 at the iteration limit); a final at 0.30 of a best 0.58 is not
+    below half of it."""
+    from frictionlab.design.pipeline import _search_notices
+
+    r = replace(_start(0.574, 0.577, "Maximum_Iterations_Exceeded"), rs_fraction=0.080)
+    assert r.collapsed and r.improved
+    collapsed, unconverged = _search_notices([r], 30)
+    assert "ended at exact RS 0.0800, far below its best iterate's 0.5770" in collapsed
+    assert "stopped at its iteration limit (max_iter = 30" in unconverged
+    assert not replace(r, rs_fraction=0.30).collapsed
+    assert _search_notices([_start(0.57, 0.58, "Solve_Succeeded")], 30) == ()
 
 
 def test_the_search_flags_a_start_it_cannot_beat(tmp_path):

@@ -565,7 +565,7 @@ def test_design_plot_refuses_a_foreign_folder_and_reuses_its_own(tmp_path, monke
                               "rs_fraction_paper_gains": 0.4,
                               "rs_fraction_unit_gains": 0.3, "wall_time": 0.0,
                               "outcome": "designed", "fallback_reason": "",
-                              "settings": None, "notes": (),
+                              "settings": None, "notes": (), "notices": (),
                               "header": lambda self: "designed (test stand-in)"})()
 
     def fake_plot(vehicle, settings, gains, folder, paper_gains=None):

@@ -115,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
     elif result.notes:  # else they lead the reason above
         for note in result.notes:
             warning(note)
+    for text in result.notices:
+        notice(text)
     if args.plot:
         from frictionlab.design.plots import plot_fig7
 
