@@ -392,7 +392,6 @@ def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
     path = Path(path)
     if path.suffix.lower() == ".parquet":
         return _read_parquet_estimate(path)
-    path = Path(path)
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
@@ -406,13 +405,15 @@ def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
     header = tuple(c.strip() for c in rows[0]) if rows else ()
     if header[:len(ESTIMATE_COLUMNS)] != ESTIMATE_COLUMNS:
         raise UserInputError(f"{path}: header must start with {','.join(ESTIMATE_COLUMNS)}")
-    i_rej = header.index("rejected") if "rejected" in header else None
-    i_std = header.index("mu_std") if "mu_std" in header else None
-    i_beta = header.index("beta_hat") if "beta_hat" in header else None
+    # the extra columns a file of this version or an older one has: (index, parser, what)
+    extras = {name: (header.index(name), parse, what)
+              for name, parse, what in (("rejected", lambda v: float(int(v)),
+                                         "an integer bit mask"),
+                                        ("mu_std", float, "a number"),
+                                        ("beta_hat", float, "a number"))
+              if name in header}
     cols: list[list[float]] = [[], [], [], [], []]
-    rej: list[float] = []
-    std: list[float] = []
-    beta: list[float] = []
+    extra_vals: dict[str, list[float]] = {name: [] for name in extras}
     for i, row in enumerate(rows[1:]):
         if len(row) != len(header):
             raise UserInputError(f"{path}: row {i}: expected {len(header)} fields, "
@@ -425,30 +426,15 @@ def read_estimate(path: str | os.PathLike[str]) -> EstimateResult:
                                  f"(modes: {', '.join(MODES)})") from None
         for c, v in zip(cols, vals, strict=True):
             c.append(v)
-        if i_rej is not None:
+        for name, (j, parse, what) in extras.items():
             try:
-                rej.append(float(int(row[i_rej])))
+                extra_vals[name].append(parse(row[j]))
             except ValueError:
-                raise UserInputError(f"{path}: row {i}: column 'rejected' must be an "
-                                     "integer bit mask") from None
-        if i_std is not None:
-            try:
-                std.append(float(row[i_std]))
-            except ValueError:
-                raise UserInputError(f"{path}: row {i}: column 'mu_std' must be a "
-                                     "number") from None
-        if i_beta is not None:
-            try:
-                beta.append(float(row[i_beta]))
-            except ValueError:
-                raise UserInputError(f"{path}: row {i}: column 'beta_hat' must be a "
-                                     "number") from None
+                raise UserInputError(f"{path}: row {i}: column {name!r} must be "
+                                     f"{what}") from None
     arr = [np.asarray(c, dtype=float) for c in cols]
-    mu_std = np.asarray(std) if i_std is not None else None
-    if mu_std is not None and mu_std.size and np.all(np.isnan(mu_std)):
-        mu_std = None  # written without one (an estimate read from an older file)
-    beta_hat = np.asarray(beta) if i_beta is not None else None
-    if beta_hat is not None and beta_hat.size and np.all(np.isnan(beta_hat)):
-        beta_hat = None
-    return EstimateResult(*arr, rejected=np.asarray(rej) if i_rej is not None else None,
-                          mu_std=mu_std, beta_hat=beta_hat)
+    got = {name: np.asarray(v, dtype=float) for name, v in extra_vals.items()}
+    mu_std, beta_hat = got.get("mu_std"), got.get("beta_hat")
+    return EstimateResult(*arr, rejected=got.get("rejected"),
+                          mu_std=None if _all_nan(mu_std) else mu_std,
+                          beta_hat=None if _all_nan(beta_hat) else beta_hat)

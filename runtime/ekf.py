@@ -19,7 +19,10 @@ measured slip ratios), ``mu`` is a random walk::
 ``u = (vx, r, delta, delta_dot)`` and the two measurements pass the same
 state-variable filters as in the integrated step (:mod:`frictionlab.runtime.preprocess`,
 so model and measurements share one delay); ``tau_a,tot`` is the Eq. 5 aligning-moment
-sensor.
+sensor.  The force-only variant (``measurement="yaw_moment"``, method ``force``)
+measures ``y = (m ay, Iz r_dot)`` against ``(Fyf + Fyr, M_z)``
+(:func:`frictionlab.models.lateral_plant.force_measurement_model`), with ``r_dot`` the
+filter's derivative of ``r``: no steering torques needed.
 
 Discretisation and Jacobians
 ----------------------------
@@ -155,7 +158,7 @@ class EKFStep:
     dt_max : longest interval integrated, ``n_sub RK4_GAP_LIMIT / lambda_max``; a longer
         one is a gap and restarts the filters [s]
     model : ``ekf_model(alpha_f, mu, filt, meas, flags, dt) -> (alpha_next, filt_next,
-        Phi, h, H, y, beta)``, the pieces the step is made of (for derivative tests)
+        Phi, h, H, y)``, the pieces the step is made of (for derivative tests)
     lambda_max : the fastest continuous pole the sub-steps are chosen for [1/s]
         (:func:`ekf_substeps`; recorded in a C build's manifest)
     """
@@ -281,11 +284,10 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         y2 = veh.yaw_inertia * sig_s["r_dot"]
     H_s = ca.jacobian(h_s, z_s)  # noqa: N806
     y_s = ca.vertcat(veh.mass * sig_s["ay"], y2)
-    beta_s = body_sideslip(a_s, sig_s["r"], m_["vx"], sig_s["delta"], veh.a)
     model = ca.Function("ekf_model", [a_s, mu_s, xf_s, meas_s, flags_s, dt_s],
-                        [s[0], s[1:], phi, h_s, H_s, y_s, beta_s],
+                        [s[0], s[1:], phi, h_s, H_s, y_s],
                         ["alpha_f", "mu", "filt", "meas", "flags", "dt"],
-                        ["alpha_next", "filt_next", "Phi", "h", "H", "y", "beta"])
+                        ["alpha_next", "filt_next", "Phi", "h", "H", "y"])
 
     # ---- the step ---------------------------------------------------------------
     mem = ca.SX.sym("mem", len(names))
@@ -308,14 +310,14 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     pm0 = ca.if_else(fresh, ekf.p0_mu, M["P_mm"])
     P0 = _sym2(pa0, pam0, pm0)  # noqa: N806
 
-    a_pred_v, xf1, phi_v, _, _, _, _ = model(alpha0, mu0, xf0, meas, flags, dt_c)
+    a_pred_v, xf1, phi_v, _, _, _ = model(alpha0, mu0, xf0, meas, flags, dt_c)
     a_pred = ca.if_else(valid, a_pred_v, alpha0)
     Phi = ca.if_else(valid, phi_v, ca.DM.eye(2))  # noqa: N806
     Q = ca.diag(ca.vertcat(ca.if_else(valid, ekf.q_alpha, 0.0), ekf.q_mu)) * dt_c  # noqa: N806
     P1 = ca.mtimes([Phi, P0, Phi.T]) + Q  # noqa: N806
 
     # measurement update at the end of the interval (filters at sample k)
-    _, _, _, h_k, H, y_k, _ = model(a_pred, mu0, xf1, meas, flags, dt_c)  # noqa: N806
+    _, _, _, h_k, H, y_k = model(a_pred, mu0, xf1, meas, flags, dt_c)  # noqa: N806
     if measurement == "aligning_moment":
         infl = 1.0
         if ekf.excitation_ay > 0.0:
@@ -368,7 +370,8 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     mem_next = ca.vertcat(*[new[n] for n in names])
     # mu_std: the filter's own standard deviation of mu (the clipped P_mu); beta_hat from
     # the estimate and the filtered signals it was estimated with (one delay)
-    beta_hat = model(alpha_out, mu_hat, xf1, meas, flags, dt_c)[6]
+    sig1 = bank.signals(xf1, m_, f_["has_delta_dot"])
+    beta_hat = body_sideslip(alpha_out, sig1["r"], m_["vx"], sig1["delta"], veh.a)
     out = ca.vertcat(mu_hat, alpha_out, mode, 0.0, ca.sqrt(p_mm), beta_hat)
     core = ca.Function("ekf_step", [mem, meas, flags, dt], [mem_next, out],
                        ["mem", "meas", "flags", "dt"], ["mem_next", "out"], {"cse": True})

@@ -140,10 +140,10 @@ def test_jacobians_equal_finite_differences(runs, ekf):
         xf = mem[k - 1, fi]
 
         def fd(a, mu, k=k, xf=xf):
-            an, _, _, h, _, _, _ = model(a, mu, xf, meas[k], flags[k], dt)
+            an, _, _, h, _, _ = model(a, mu, xf, meas[k], flags[k], dt)
             return np.r_[float(an), np.asarray(h).ravel()]
 
-        _, _, phi, _, H, _, _ = model(a0, mu0, xf, meas[k], flags[k], dt)  # noqa: N806
+        _, _, phi, _, H, _ = model(a0, mu0, xf, meas[k], flags[k], dt)  # noqa: N806
         d_a = (fd(a0 + eps, mu0) - fd(a0 - eps, mu0)) / (2 * eps)
         d_mu = (fd(a0, mu0 + eps) - fd(a0, mu0 - eps)) / (2 * eps)
         num = np.column_stack([d_a, d_mu])

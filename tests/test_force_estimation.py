@@ -22,6 +22,7 @@ from frictionlab.errors import UserInputError
 from frictionlab.estimates import read_estimate
 from frictionlab.logs import Log, write_log
 from frictionlab.models.brush import brush_theta
+from frictionlab.models.filters import FILTER_NAMES, FilterBank
 from frictionlab.models.lateral_plant import (
     WheelInputs,
     force_measurement_model,
@@ -81,6 +82,16 @@ def test_force_measurement_model_yaw_moment_has_the_traction_term():
     assert h1[1] - h0[1] > 100.0  # N m; 2 % slip gives kN of drive force per wheel
 
 
+def test_filter_bank_r_dot_is_the_derivative_of_its_filtered_r():
+    """The force-only measurement's r_dot is d(r_filtered)/dt of the bank (to 1e-12)."""
+    bank = FilterBank(wn=2 * math.pi * 8.0, zeta=0.7)
+    m_ = {"delta": 0.02, "delta_dot": 0.1, "tau_s": 3.0, "tau_m": 1.0, "r": 0.3, "ay": 2.0}
+    x = ca.DM([0.01, 0.2, 0.05, 0.0, 2.0, 1.0, 0.25, 0.7, 1.5, 3.0])
+    i_r = FILTER_NAMES.index("r1")
+    sig = bank.signals(x, m_, 0.0)
+    assert float(sig["r_dot"]) == pytest.approx(float(bank.rhs(x, m_)[i_r]), abs=1e-12)
+
+
 # ---- the sensor table and the method resolution ------------------------------------------
 def test_sensor_table_requires_torques_only_for_the_papers_lateral_estimator():
     for method, needs in METHOD_SENSORS.items():
@@ -124,7 +135,7 @@ def _run_force(log, quality, tmp_path, ekf=None):
 
 def _truth(log):
     vx, vy, r, d = (np.asarray(log[c]) for c in ("vx", "vy_ref", "r", "delta"))
-    alpha_f = (vy + VEH.a * r) / vx - d
+    alpha_f = np.asarray(slip_angles(vy, r, vx, d, VEH.a, VEH.b)[0]).ravel()
     return alpha_f, np.arctan2(vy, vx), np.abs(np.asarray(log["ay"])) > 1.0
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.messages import command_messages, notice
 from frictionlab.runtime.codegen import BuildInputs, ensure_build
-from frictionlab.runtime.step import METHODS, step_kind
+from frictionlab.runtime.step import EKF_KINDS, METHODS, step_kind
 from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
 
 __all__ = ["add_parser", "load_estimator_settings", "run"]
@@ -19,7 +19,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
     p = sub.add_parser("codegen", help="generate and compile the C estimator",
                        description="Generate C code for the integrated estimator (CasADi; "
-                                   "--method ekf: the EKF baseline), compile it into a shared "
+                                   "--method ekf: the EKF baseline; --method force: the "
+                                   "force-only EKF), compile it into a shared "
                                    "library and write manifest.json. "
                                    "A build whose manifest matches is reused (no compiler "
                                    "needed); a non-empty folder that is not a frictionlab "
@@ -28,10 +29,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gains", default=None, help="gains YAML (default paper_eq22)")
     p.add_argument("--estimator-config", default=None, help="estimator YAML (default: packaged)")
     p.add_argument("--method", choices=sorted(METHODS), default="integrated",
-                   help="the step to build: ekf the EKF; integrated, lateral and longitudinal "
+                   help="the step to build: ekf the EKF, force the force-only EKF; "
+                        "integrated, lateral and longitudinal "
                         "all build the integrated estimator (the method is a run-time flag)")
     p.add_argument("--ekf-config", default=None,
-                   help="EKF noise YAML for --method ekf (default: packaged estimator/ekf)")
+                   help="EKF noise YAML for --method ekf/force (default: packaged "
+                        "estimator/ekf)")
     p.add_argument("--out", required=True,
                    help="build folder: new, empty, or an earlier frictionlab build")
     p.set_defaults(handler=run)
@@ -41,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab codegen``."""
     kind = step_kind(args.method)
-    ekf = load_ekf_settings(args.ekf_config) if kind == "ekf" else None
+    ekf = load_ekf_settings(args.ekf_config) if kind in EKF_KINDS else None
     gains = load_gains(args.gains) if kind == "integrated" else None
     inputs = BuildInputs(load_vehicle(args.vehicle), gains,
                          load_estimator_settings(args.estimator_config), kind, ekf)

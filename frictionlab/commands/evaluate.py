@@ -92,11 +92,7 @@ def run(args: argparse.Namespace) -> int:
         sc = sideslip_scores(log, beta_hat=est.beta_hat)
         if sc.beta_rmse is not None:
             print(f"sideslip RMSE {math.degrees(sc.beta_rmse):.3f} deg")
-    if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(path, json.dumps(sign_json(ev.as_dict(), METRICS_KIND), indent=2))
-        print(f"wrote {path}", file=sys.stderr)
+    _write_metrics(args.json, ev.as_dict())
     return 0
 
 
@@ -119,10 +115,16 @@ def _sideslip_only(args: argparse.Namespace, est, log) -> int:
     print(f"sideslip RMSE {deg(sc.beta_rmse)} (|ay| > 1 m/s^2: {deg(sc.beta_rmse_cornering)})")
     print(f"slip-angle RMSE {deg(sc.alpha_f_rmse)} (|ay| > 1 m/s^2: "
           f"{deg(sc.alpha_f_rmse_cornering)})")
-    if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(path, json.dumps(sign_json(sc.as_dict(), METRICS_KIND), indent=2))
-        print(f"wrote {path}", file=sys.stderr)
+    _write_metrics(args.json, sc.as_dict())
     return 0
+
+
+def _write_metrics(json_path: str | None, metrics: dict) -> None:
+    """The signed ``--json`` file, written atomically (nothing without ``--json``)."""
+    if not json_path:
+        return
+    path = Path(json_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(sign_json(metrics, METRICS_KIND), indent=2))
+    print(f"wrote {path}", file=sys.stderr)
 
