@@ -3,9 +3,11 @@
 ``python bench/stanford.py [--log PATH] [--vehicle V] [--lib-root DIR]``
 
 The log (``shared/data/stanford-20140222``, 100 Hz, GPS/INS sideslip reference, no
-steering torques, no wheel speeds) is read through its packaged channel map and run with
-``--method force`` under the packaged EKF noise (``estimator/ekf``) and under the track
-noise (``estimator/ekf_track``).  Printed per run:
+steering torques, no wheel speeds) goes the documented route: ``frictionlab identify
+--only tire --config track`` on the log itself (cp*l^2 and mu), then ``--method force``
+(the packaged EKF noise) with the identified vehicle.  For comparison the same estimator
+also runs with the packaged ``stanford_track_car`` (its tire values are guesses).
+Printed per run:
 
 * ``beta_rmse_deg``: RMS of ``beta_hat - atan(vy_ref / vx)`` over the whole log [deg];
 * ``beta_zero_rmse_deg``: the same for ``beta_hat = 0`` (the trivial estimate);
@@ -29,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import butter, filtfilt
 
+from frictionlab.cli import main as cli_main
 from frictionlab.config import load_vehicle
 from frictionlab.io.ingest import load_measurements
 from frictionlab.runtime.api import create_estimator
@@ -47,6 +50,20 @@ def utilisation(ax: np.ndarray, ay: np.ndarray, rate: float = 100.0) -> np.ndarr
 
 def rms_deg(x: np.ndarray) -> float:
     return float(np.degrees(np.sqrt(np.mean(x**2))))
+
+
+def identify(log_path: Path, vehicle: str, folder: Path) -> tuple[Path, float]:
+    """``frictionlab identify --only tire`` on the log: the identified vehicle file and
+    the identification's mu."""
+    out = folder / "identified.yaml"
+    code = cli_main(["identify", str(log_path), "--channel-map", "stanford_20140222",
+                 "--vehicle", vehicle, "--config", "track", "--only", "tire",
+                 "--out", str(out)])
+    if code != 0:
+        raise SystemExit(f"bench/stanford.py: identify failed (exit {code})")
+    report = json.loads(out.with_suffix(".report.json").read_text())
+    mu = next(p["value"] for p in report["parameters"] if p["name"] == "mu_test_surface")
+    return out, float(mu)
 
 
 def run(log_path: Path, vehicle: str, ekf_name: str, lib: Path) -> dict:
@@ -70,7 +87,8 @@ def run(log_path: Path, vehicle: str, ekf_name: str, lib: Path) -> dict:
         bands[f"{lo:g}-{hi:g} g"] = {"samples": int(m.sum()), "beta_rmse_deg": rms_deg(err[m]),
                                      "mu_median": float(np.median(out.mu_hat[m]))}
     high = util >= 0.8
-    return {"ekf_config": ekf_name, "samples": int(len(out.t)), "seconds": round(seconds, 3),
+    return {"vehicle": vehicle, "ekf_config": ekf_name, "samples": int(len(out.t)),
+            "seconds": round(seconds, 3),
             "finite": bool(np.all(np.isfinite(out.mu_hat)) and np.all(np.isfinite(out.beta_hat))),
             "beta_rmse_deg": rms_deg(err), "beta_zero_rmse_deg": rms_deg(beta_ref),
             "mu_median_high_g": float(np.median(out.mu_hat[high])),
@@ -89,8 +107,15 @@ def main() -> None:
         raise SystemExit(f"bench/stanford.py: no log at {args.log} (the shared data folder)")
     with tempfile.TemporaryDirectory() as tmp:
         root = args.lib_root or Path(tmp)
-        runs = [run(args.log, args.vehicle, name, root / name) for name in ("ekf", "ekf_track")]
-    print(json.dumps({"log": str(args.log), "vehicle": args.vehicle, "method": "force",
+        t0 = time.perf_counter()
+        identified, mu_identified = identify(args.log, args.vehicle, Path(tmp))
+        t_identify = time.perf_counter() - t0
+        runs = [run(args.log, str(identified), "ekf", root / "identified"),
+                run(args.log, args.vehicle, "ekf", root / "packaged")]
+        runs[0]["vehicle"] = f"identified from the log (base {args.vehicle})"
+    print(json.dumps({"log": str(args.log), "base_vehicle": args.vehicle, "method": "force",
+                      "identification": {"mu": mu_identified,
+                                         "seconds": round(t_identify, 1)},
                       "targets": {"beta_rmse_deg": 0.6, "dataset_kf_beta_rmse_deg": 0.89,
                                   "mu_median_high_g": [1.0, 1.3]},
                       "runs": runs}, indent=2))

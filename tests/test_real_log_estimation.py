@@ -1,12 +1,11 @@
-"""The shared real track log through ``frictionlab estimate`` (force-only: the log has no
+"""The shared real track log through the documented CLI route, ``identify --only tire``
+on the log, then ``estimate`` with the identified vehicle (force-only: the log has no
 steering torques and no wheel speeds).  Skipped when ``../shared`` is absent.
 
-Measured 2026-12-17 (``python bench/stanford.py``), packaged vehicle ``stanford_track_car``,
-``--ekf-config ekf_track``: median mu_hat 1.06 at >= 0.8 g (target 1.0-1.3: met); sideslip
-RMSE 1.70 deg (target 0.6 deg, the dataset's own linear KF 0.89 deg, beta = 0 1.69 deg:
-MISSED).  The sideslip bound below is a regression guard at the measured value, not the
-target; the error is at high utilisation (2.6 deg RMS at >= 0.8 g, 0.15 deg below 0.3 g),
-where the Brush tire's curve shape differs from this car's tires (docs/ekf.md).
+Measured 2026-12-17 (``python bench/stanford.py``): median mu_hat 1.016 at >= 0.8 g
+(target 1.0-1.3: met); sideslip RMSE 0.651 deg (target 0.6 deg: MISSED by 0.05 deg; the
+dataset's own linear KF 0.89 deg, beta = 0 1.69 deg).  The sideslip bound below is a
+regression guard at the measured value, not the target.
 """
 
 from __future__ import annotations
@@ -26,13 +25,16 @@ pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not LOG.is_file(), reason=f"the shared real log {LOG} is absent")]
 
 
-def test_estimate_on_the_track_log_gives_mu_above_one_at_high_g(tmp_path, capsys):
+def test_identify_then_estimate_on_the_track_log(tmp_path, capsys):
     from scipy.signal import butter, filtfilt
 
+    veh = tmp_path / "identified.yaml"
+    assert main(["identify", str(LOG), "--channel-map", "stanford_20140222", "--vehicle",
+                 "stanford_track_car", "--config", "track", "--only", "tire",
+                 "--out", str(veh)]) == 0
     out = tmp_path / "est.csv"
     code = main(["estimate", str(LOG), "--channel-map", "stanford_20140222", "--vehicle",
-                 "stanford_track_car", "--ekf-config", "ekf_track", "--lib",
-                 str(tmp_path / "lib"), "--out", str(out)])
+                 str(veh), "--lib", str(tmp_path / "lib"), "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 0, err
     assert "force-only" in err  # said why: no tau_s, tau_m
@@ -44,4 +46,4 @@ def test_estimate_on_the_track_log_gives_mu_above_one_at_high_g(tmp_path, capsys
     assert 1.0 <= np.median(est.mu_hat[util >= 0.8]) <= 1.3
     beta_ref = np.arctan2(log["vy_ref"], log["vx"])
     rmse = np.degrees(np.sqrt(np.mean((est.beta_hat - beta_ref) ** 2)))
-    assert rmse <= 1.8  # regression guard at the measured 1.70 deg; the 0.6 deg target is missed
+    assert rmse <= 0.7  # regression guard at the measured 0.651 deg; the 0.6 deg target is missed

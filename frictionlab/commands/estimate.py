@@ -37,7 +37,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "EKFs have their own C builds: give each its own --lib")
     p.add_argument("--ekf-config", default=None,
                    help="EKF noise YAML for --method ekf/force (default: packaged "
-                        "estimator/ekf; estimator/ekf_track for the shared track log)")
+                        "estimator/ekf)")
     p.add_argument("--out", required=True,
                    help="estimate file (.csv or .parquet); an existing file is replaced only "
                         "if it is an estimate frictionlab wrote (else refused, see --overwrite)")
