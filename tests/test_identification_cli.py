@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,11 +12,14 @@ import pytest
 from identification_support import BASE, truth_log
 
 from frictionlab.cli import main
+from frictionlab.commands.identify import read_identification_log
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
 from frictionlab.errors import FrictionlabFailure, UserInputError
 from frictionlab.identification.api import identify
 from frictionlab.identification.segments import detect_segments
 from frictionlab.identification.settings import IdentificationSettings
+from frictionlab.io.ingest import DataQualityWarning
+from frictionlab.io.record import LogError
 from frictionlab.logs import read_log, write_log
 
 REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" / \
@@ -91,3 +95,24 @@ def test_real_log_tire_only(tmp_path):
     ell = next(p for p in data["parameters"] if p["name"] == "tire.l")
     assert ell["value"] is None and not ell["identifiable"]
     assert (tmp_path / "rep" / "tire_alpha_F.png").is_file()
+
+
+@pytest.mark.slow
+def test_a_needed_channel_in_the_wrong_unit_is_refused(tmp_path, capsys):
+    lg = truth_log("steady_state")
+    path = tmp_path / "ay_in_g.csv"
+    write_log(lg.with_columns(ay=np.asarray(lg["ay"]) / 9.81), path)
+    out = tmp_path / "o.yaml"
+    code = main(["identify", str(path), "--vehicle", BASE, "--only", "tire",
+                 "--out", str(out)])
+    assert code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "column 'ay'" in last and "ay looks like g" in last and "Traceback" not in last
+    assert not out.exists()
+    # the longitudinal fits do not read ay: the same check is only a warning for them
+    with pytest.warns(DataQualityWarning, match="ay looks like g"):
+        read = read_identification_log(path, None, "longitudinal")
+    np.testing.assert_array_equal(read["ay"], np.asarray(lg["ay"]) / 9.81)
+    with pytest.raises(LogError, match="ay looks like g"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the note issued before the refusal
+        read_identification_log(path, None, None)  # without --only: every fit it can feed

@@ -15,8 +15,13 @@ from frictionlab.io.output_files import (
     prepare_output_folder,
     refuse_output_is_input,
 )
-from frictionlab.logs import read_log
+from frictionlab.io.record import Log
 from frictionlab.messages import command_messages, format_quantity, warning
+
+GROUP_USES = {"tire": "tire_identification", "steering": "steering_identification",
+              "longitudinal": "longitudinal"}
+"""``--only`` group -> the log use (:data:`frictionlab.models.signals.REQUIREMENTS`)
+whose columns its fits read."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -73,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
     logs = []
     for name in args.logs:
         print(f"reading {name}", file=sys.stderr)
-        logs.append(read_log(name, require="any") if args.channel_map is None
-                    else gap_free_log(name, args.channel_map))
+        logs.append(read_identification_log(name, args.channel_map, args.only))
 
     def say(msg: str) -> None:
         print(msg, file=sys.stderr)
@@ -99,3 +103,36 @@ def run(args: argparse.Namespace) -> int:
     for path in write_outputs(res, out, args.report):
         say(f"wrote {path}")
     return 0
+
+
+def read_identification_log(path: str | Path, channel_map: str | Path | None,
+                            only: str | None) -> Log:
+    """A gap-free log, refused when a channel a fit would read fails a cross-check.
+
+    Every log may feed some groups and lack the columns of others (a coast-down log
+    beside a cornering log), so the log is read leniently (``require="any"``; missing
+    columns are reported by the fits); but the uses of the identified groups
+    (:data:`GROUP_USES`; all three without ``--only``) whose columns the log has are
+    held to the plausibility cross-checks: a dead or unit-wrong channel they need
+    (``ay`` in g, ``vx`` in km/h) is an error naming it, as in ``estimate``; the
+    checks of the other channels stay warnings.
+
+    Parameters
+    ----------
+    path : a log file (``.csv``, ``.parquet``, ``.mf4``)
+    channel_map : a channel map file or packaged name; None: canonical columns in SI
+    only : ``--only``: ``'tire'``, ``'steering'``, ``'longitudinal'`` or None (all)
+
+    Returns
+    -------
+    Log
+
+    Raises
+    ------
+    LogError
+        As :func:`frictionlab.io.ingest.load_measurements`; a failed cross-check of a
+        needed channel; a long gap (the fits must not see held samples, as
+        :func:`frictionlab.io.ingest.gap_free_log`).
+    """
+    uses = (GROUP_USES[only],) if only is not None else tuple(GROUP_USES.values())
+    return gap_free_log(path, channel_map, require=("any",), checked_uses=uses)

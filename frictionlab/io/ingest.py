@@ -706,7 +706,8 @@ def refuse_implausible(result: IngestResult, require: str | Iterable[str]) -> No
 
 def gap_free_log(path: str | os.PathLike[str],
                  channel_map: ChannelMap | str | os.PathLike[str] | None = None,
-                 require: str | Iterable[str] = ("any",)) -> Log:
+                 require: str | Iterable[str] = ("any",),
+                 checked_uses: Iterable[str] = ()) -> Log:
     """A log for the identification: as :func:`load_measurements`, but without held samples.
 
     The identification fits dynamics over contiguous samples and must not see
@@ -717,6 +718,10 @@ def gap_free_log(path: str | os.PathLike[str],
     ----------
     path, channel_map, require
         As for :func:`load_measurements`.
+    checked_uses : iterable of str
+        Uses (:data:`~frictionlab.models.signals.REQUIREMENTS`) held to the plausibility
+        cross-checks although not required: those whose columns the log has
+        (:func:`refuse_implausible`); a log may feed one fit and lack another's columns.
 
     Returns
     -------
@@ -729,6 +734,9 @@ def gap_free_log(path: str | os.PathLike[str],
         a long gap (cut the log at the gap, or identify on the pieces).
     """
     res = load_measurements(path, channel_map, require=require)
+    fed = [u for u in checked_uses if u in res.log.available_uses()]
+    if fed:
+        refuse_implausible(res, fed)
     hold = res.quality.hold
     if hold.any():
         first, last, total = first_run(hold)
