@@ -10,7 +10,8 @@ build goes through the same runner: its C batch, per-sample call and ``casadi``
 ``mapaccum`` are under ``ekf``.  Also: codegen + compile time of a fresh build and the
 reuse time of a second one, and ``cli_single_log``: the wall time of the whole command
 ``frictionlab estimate`` on the log as a Parquet file to a Parquet estimate (start-up,
-imports, reading, estimating, writing; target 1.0 s for 1 hour) and of
+imports, reading, estimating, writing; target 1.0 s for 1 hour; bytecode cached, and
+also in the environment as it is) and of
 ``frictionlab --version`` (target 0.3 s).
 
 Usage: ``python bench/runtime.py [--samples N] [--gains NAME]``
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -95,11 +97,20 @@ def cli_single_log(log, n: int, gains: str, tmp: Path, repeat: int) -> dict:
     exe = str(beside) if beside.is_file() else shutil.which("frictionlab")
     cmd = [exe, "estimate", str(hour), "--gains", gains, "--lib", str(tmp / "build"),
            "--out", str(tmp / "est.parquet")]
-    wall = _best(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)
+    # with the bytecode cached, as for an installed tool (pip compiles it); also in the
+    # caller's environment as it is: with PYTHONDONTWRITEBYTECODE set, an editable install
+    # compiles its ~50 modules on every start (0.2 s on the loaded 2-core machine)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
+    subprocess.run(cmd, check=True, capture_output=True, env=env)  # writes the bytecode
+    wall = _best(lambda: subprocess.run(cmd, check=True, capture_output=True, env=env), repeat)
+    wall_as_is = _best(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)
     version = _best(lambda: subprocess.run([exe, "--version"], check=True,
-                                           capture_output=True), repeat)
-    return {"samples": n, "estimate_parquet_wall_s": wall, "version_wall_s": version,
-            "target_le_1_s": wall <= 1.0, "version_le_0.3_s": version <= 0.3}
+                                           capture_output=True, env=env), repeat)
+    return {"samples": n, "estimate_parquet_wall_s": wall,
+            "estimate_parquet_wall_environment_as_is_s": wall_as_is,
+            "version_wall_s": version, "target_le_1_s": wall <= 1.0,
+            "version_le_0.3_s": version <= 0.3}
 
 
 def main() -> None:

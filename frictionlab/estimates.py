@@ -39,6 +39,7 @@ import pyarrow.compute as pc
 from frictionlab.errors import UserInputError
 from frictionlab.io.input_files import check_log_file
 from frictionlab.io.output_files import atomic_file
+from frictionlab.io.readers import arrow_float64
 from frictionlab.io.version import __version__
 from frictionlab.runtime.api import EstimateResult
 from frictionlab.runtime.modes import MODES
@@ -142,19 +143,9 @@ def _scalar(text: str) -> pa.StringScalar:
 
 
 def _numpy(col: pa.ChunkedArray | pa.Array) -> np.ndarray:
-    """A numeric Arrow column as a new float64 numpy array, nulls as NaN (not
-    ``to_numpy``, see :func:`_arrow`)."""
-    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
-    arr = pc.cast(arr, pa.float64())
-    if len(arr) == 0:
-        return np.zeros(0)
-    values = np.frombuffer(arr.buffers()[1], dtype=np.float64, count=len(arr),
-                           offset=8 * arr.offset).copy()
-    if arr.null_count:
-        bits = np.unpackbits(np.frombuffer(arr.buffers()[0], dtype=np.uint8),
-                             bitorder="little")
-        values[bits[arr.offset:arr.offset + len(arr)] == 0] = np.nan
-    return values
+    """A numeric Arrow column as a new (writable) float64 numpy array, nulls as NaN
+    (:func:`frictionlab.io.readers.arrow_float64`, which avoids pyarrow's pandas import)."""
+    return np.array(arrow_float64(col))
 
 
 def _repr_ranges(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -9,7 +9,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+import pytest
+from runtime_support import GAINS
+
 from frictionlab.cli import COMMANDS, build_parser
+from frictionlab.logs import write_log
 
 HEAVY = ("numpy", "casadi", "pyarrow", "yaml", "matplotlib", "scipy", "pandas", "dask",
          "distributed")
@@ -44,6 +49,19 @@ def test_estimate_loads_its_command_only():
     for absent in ("frictionlab.simulator", "frictionlab.pipeline", "frictionlab.report",
                    "matplotlib", "scipy", "distributed"):
         assert absent not in loaded
+
+
+@pytest.mark.slow
+def test_estimate_with_a_reused_c_build_does_not_import_pandas(estimator_lib, simulated,
+                                                               tmp_path):
+    # pyarrow imports pandas (0.5 s) on its first to_numpy, fill_null or pa.scalar call
+    _, res = simulated("lateral_excitation")
+    log = write_log({k: np.asarray(v)[:400] for k, v in res.log.items()}, tmp_path / "l.parquet")
+    out = tmp_path / "est.parquet"
+    loaded = _modules_after(["estimate", str(log), "--gains", GAINS, "--lib",
+                             str(estimator_lib), "--out", str(out)])
+    assert out.is_file() and "frictionlab.runtime.native" in loaded
+    assert "pandas" not in _top(loaded)
 
 
 def test_batch_help_loads_neither_dask_nor_the_estimator():

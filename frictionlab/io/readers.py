@@ -252,6 +252,36 @@ def _read_csv(path: Path, uses: tuple[str, ...]) -> tuple[dict[str, np.ndarray],
     return columns, extras
 
 
+def _valid(arr: pa.Array) -> np.ndarray:
+    """The validity of each entry of an Arrow array as a bool array (False: null), from
+    its validity bitmap."""
+    if not arr.null_count:
+        return np.ones(len(arr), dtype=bool)
+    bits = np.unpackbits(np.frombuffer(arr.buffers()[0], dtype=np.uint8),
+                         count=arr.offset + len(arr), bitorder="little")
+    return bits[arr.offset:].astype(bool)
+
+
+def arrow_float64(col: pa.ChunkedArray | pa.Array) -> np.ndarray:
+    """A numeric Arrow column as float64 numpy values, nulls as NaN.
+
+    Read from the Arrow buffers (shared where there are no nulls; read-only), not by
+    ``to_numpy`` or ``fill_null``: pyarrow's first such call imports pandas, 0.5 s of
+    ``frictionlab estimate`` on a 1-hour log that needs none of it.
+    """
+    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+    arr = pc.cast(arr, pa.float64())
+    if len(arr) == 0:
+        return np.zeros(0)
+    values = np.frombuffer(arr.buffers()[1], dtype=np.float64, count=len(arr),
+                           offset=8 * arr.offset)
+    if arr.null_count:
+        values = values.copy()
+        values[~_valid(arr)] = np.nan
+    values.flags.writeable = False  # as ``to_numpy`` gave them
+    return values
+
+
 def _read_parquet(path: Path, uses: tuple[str, ...]) -> tuple[dict[str, np.ndarray], list[str]]:
     try:
         pfile = pq.ParquetFile(path)
@@ -287,14 +317,14 @@ def _read_parquet_file(
             continue
         col = table.column(name).combine_chunks()
         if col.null_count:
-            first, last, total = first_run(col.is_null().to_numpy(zero_copy_only=False))
+            first, last, total = first_run(~_valid(col))
             raise LogError(
                 "missing (null) values" + rows_in_total(last - first + 1, total, "null"),
                 path,
                 column=name,
                 rows=(first, last),
             )
-        columns[name] = pc.cast(col, pa.float64()).to_numpy()
+        columns[name] = arrow_float64(col)
     return columns, extras
 
 
@@ -472,6 +502,5 @@ def _read_parquet_lenient(path: Path, where: dict[str, int]) -> dict[str, np.nda
         raise LogError("no data rows", path)
     columns: dict[str, np.ndarray] = {}
     for name in where:
-        col = pc.cast(table.column(name).combine_chunks(), pa.float64())
-        columns[name] = col.fill_null(float("nan")).to_numpy(zero_copy_only=False)
+        columns[name] = arrow_float64(table.column(name))
     return columns
