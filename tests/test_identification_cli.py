@@ -19,7 +19,7 @@ from frictionlab.identification.api import identify
 from frictionlab.identification.segments import detect_segments
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.io.ingest import DataQualityWarning
-from frictionlab.io.record import LogError
+from frictionlab.io.record import Log, LogError
 from frictionlab.logs import read_log, write_log
 
 REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" / \
@@ -113,6 +113,12 @@ def test_a_needed_channel_in_the_wrong_unit_is_refused(tmp_path, capsys):
     with pytest.warns(DataQualityWarning, match="ay looks like g"):
         read = read_identification_log(path, None, "longitudinal")
     np.testing.assert_array_equal(read["ay"], np.asarray(lg["ay"]) / 9.81)
+    # without tau_a_ref the steering fit reads ay too (the Brush aligning moment, Eq. 4)
+    no_ref = tmp_path / "ay_in_g_no_tau_a_ref.csv"
+    write_log(Log.from_columns({c: read[c] for c in read if c != "tau_a_ref"}), no_ref)
+    with pytest.raises(LogError, match="ay looks like g"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        read_identification_log(no_ref, None, "steering")
     with pytest.raises(LogError, match="ay looks like g"), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the note issued before the refusal
         read_identification_log(path, None, None)  # without --only: every fit it can feed

@@ -330,3 +330,21 @@ def test_the_real_track_log_passes_every_check():
     res, notes = _load(REAL_LOG, channel_map="stanford_20140222", require="force",
                        wheelbase=2.4)
     assert res.findings == () and notes == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["lateral_excitation", "steering_transient"])
+def test_fast_transients_are_not_mistaken_for_a_unit_error(scenario):
+    # ay lags and shrinks against vx r in these simulated maneuvers (Brush truth): the
+    # median of ay / (vx r) was 0.37 and 0.32 there and refused vx as mph / km/h
+    from identification_support import truth_log
+
+    lg = truth_log(scenario)
+    cols = {c: np.asarray(lg[c], float) for c in ("vx", "ay", "r", "delta")}
+    assert check_yaw(cols, WHEELBASE) == []
+    # the same log with vx in km/h is still refused (the amplitude ratio scales exactly:
+    # 0.47 / 3.6 = 0.13), though in a transient that size is nearer g in ay (0.10) than
+    # km/h; the wheel-speed check names vx whenever the log has wheel speeds
+    cols["vx"] = cols["vx"] * 3.6
+    found = check_yaw(cols, WHEELBASE)
+    assert found and found[0].check == "ay against vx*r"

@@ -18,9 +18,12 @@ from frictionlab.io.output_files import (
 from frictionlab.io.record import Log
 from frictionlab.messages import command_messages, format_quantity, warning
 
-GROUP_USES = {"tire": "tire_identification", "steering": "steering_identification",
-              "longitudinal": "longitudinal"}
-"""``--only`` group -> the log use (:data:`frictionlab.models.signals.REQUIREMENTS`)
+GROUP_USES = {"tire": ("tire_identification",),
+              # without tau_a_ref the steering fit computes the aligning moment from the
+              # Brush model (Eq. 4) on vx, vy_ref, r, ay and delta: the tire fit's channels
+              "steering": ("steering_identification", "tire_identification"),
+              "longitudinal": ("longitudinal",)}
+"""``--only`` group -> the log uses (:data:`frictionlab.models.signals.REQUIREMENTS`)
 whose columns its fits read."""
 
 
@@ -134,5 +137,6 @@ def read_identification_log(path: str | Path, channel_map: str | Path | None,
         needed channel; a long gap (the fits must not see held samples, as
         :func:`frictionlab.io.ingest.gap_free_log`).
     """
-    uses = (GROUP_USES[only],) if only is not None else tuple(GROUP_USES.values())
+    groups = (only,) if only is not None else tuple(GROUP_USES)
+    uses = tuple(dict.fromkeys(u for g in groups for u in GROUP_USES[g]))
     return gap_free_log(path, channel_map, require=("any",), checked_uses=uses)

@@ -327,10 +327,13 @@ ODD_WHEEL_FACTOR = 1.5
 factor is reported [-]: a driven wheel spinning at 40 % slip for most of a log stays
 inside it; rpm (9.5), rev/s (6.3) or deg/s (57) do not."""
 
-AY_RATIO_RANGE = (0.4, 2.5)
-"""Plausible median of ay / (vx r) over turning samples [-]: 1 in steady turning; body
-sideslip rate and roll move it to 0.7-1.0 on the simulated maneuvers (0.99 on the
-Stanford track log). km/h (1/3.6), g (1/9.81), deg/s (1/57.3) and a sign flip fall out."""
+AY_RATIO_RANGE = (0.35, 2.5)
+"""Plausible amplitude ratio of ay to vx r over turning samples [-] (:func:`_amplitude_ratio`):
+1 in steady turning; in fast transients ay = vx (r + beta_dot) lags and shrinks against
+vx r, measured 0.47 (Brush truth, lateral excitation), 0.57 (steering chirp), 0.80-1.0
+(Magic-Formula truth), 1.02 on the Stanford track log; a median of the sample ratios fell
+to 0.32-0.37 on the first two and refused them as km/h. km/h (1/3.6 on a steady log), g
+(1/9.81), deg/s (1/57.3) and a sign flip fall out; mph (1/2.24) only on steady logs."""
 
 WHEELBASE_RANGE = (2.0, 4.0)
 """Plausible wheelbase of a car [m], when the vehicle's is not given."""
@@ -513,6 +516,26 @@ def _median_ratio(num: np.ndarray, den: np.ndarray, mask: np.ndarray) -> tuple[f
     return float(np.median(num[idx] / den[idx])), n
 
 
+def _amplitude_ratio(num: np.ndarray, den: np.ndarray, mask: np.ndarray
+                     ) -> tuple[float, int]:
+    """``(sign * rms(num) / rms(den) over mask, count)``, the sign that of their
+    correlation; NaN when fewer than CHECK_MIN_SAMPLES or ``den`` is all zero.
+
+    Unlike a median of the sample ratios it does not depend on the phase between the
+    two signals, only on their sizes (a unit factor scales it exactly).
+    """
+    idx = np.flatnonzero(mask)
+    n = idx.size
+    if n < CHECK_MIN_SAMPLES:
+        return math.nan, n
+    idx = idx[:: -(-n // CHECK_MAX_SAMPLES)]
+    a, b = num[idx], den[idx]
+    bb = float(b @ b)
+    if bb <= 0.0:
+        return math.nan, n
+    return math.copysign(math.sqrt(float(a @ a) / bb), float(a @ b)), n
+
+
 def check_wheel_speeds(columns: Mapping[str, np.ndarray], wheel_radius: float | None = None
                        ) -> list[Finding]:
     """Wheel speed x radius against vx, and the wheels against each other.
@@ -615,8 +638,10 @@ def check_yaw(columns: Mapping[str, np.ndarray], wheelbase: float | None = None
     and the understeer gradient K; bicycle model, Eqs. 1-2, small angles). Over the
     turning samples (``vx > CHECK_MIN_SPEED``; ``|vx r| > MIN_TURN_ACCEL``, resp.
     ``|r| > MIN_YAW_RATE`` and ``|r / vx| > MIN_CURVATURE``; at least
-    :data:`CHECK_MIN_SAMPLES` of them) the medians of ``ay / (vx r)`` and of the apparent
-    wheelbase ``delta vx / r`` must lie in :data:`AY_RATIO_RANGE` and in
+    :data:`CHECK_MIN_SAMPLES` of them) the amplitude ratio of ``ay`` to ``vx r``
+    (:func:`_amplitude_ratio`, on samples where either exceeds ``MIN_TURN_ACCEL``: in
+    transients ay lags vx r, which a median of sample ratios mistook for km/h) and the
+    median of the apparent wheelbase ``delta vx / r`` must lie in :data:`AY_RATIO_RANGE` and in
     :data:`APPARENT_WHEELBASE_FACTORS` x `wheelbase` (or x :data:`WHEELBASE_RANGE`).
     The two checks share ``r`` and ``vx``, which tells a sign flip of ``r`` (both
     negative) from one of ``ay`` or ``delta``; the size of a scale error names the
@@ -642,8 +667,9 @@ def check_yaw(columns: Mapping[str, np.ndarray], wheelbase: float | None = None
         q = lapp = math.nan
         if ay is not None:
             vr = vx * r
-            q, n_q = _median_ratio(ay, vr, moving & (np.abs(vr) > MIN_TURN_ACCEL)
-                                   & np.isfinite(ay))
+            q, n_q = _amplitude_ratio(ay, vr, moving & np.isfinite(ay) & np.isfinite(vr)
+                                      & ((np.abs(vr) > MIN_TURN_ACCEL)
+                                         | (np.abs(ay) > MIN_TURN_ACCEL)))
         if delta is not None:
             kappa = r / vx
             lapp, n_l = _median_ratio(delta, kappa, moving & (np.abs(r) > MIN_YAW_RATE)
@@ -654,7 +680,7 @@ def check_yaw(columns: Mapping[str, np.ndarray], wheelbase: float | None = None
     ay_bad = np.isfinite(q) and not lo <= q <= hi
     d_bad = np.isfinite(lapp) and not lo_l <= lapp <= hi_l
     if ay_bad:
-        ay_text = (f"median ay / (vx r) = {q:.3g} over {n_q} turning samples, expected "
+        ay_text = (f"ay / (vx r) = {q:.3g} (amplitude ratio) over {n_q} turning samples, expected "
                    f"{lo:g}-{hi:g} (steady turning: ay = vx r)")
     if np.isfinite(lapp):
         wb = f"the wheelbase {wheelbase:g} m" if wheelbase is not None else \
