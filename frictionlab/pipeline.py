@@ -417,7 +417,8 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
                   "l1_form": gains.l1_form, "plots": fig7, "wall_time_s": dres.wall_time,
                   "outcome": dres.outcome, "fallback_reason": dres.fallback_reason,
                   "settling_s": gains.metrics.get("settling_s"),
-                  "settling_s_paper_gains": gains.metrics.get("settling_s_paper_gains")}
+                  "settling_s_paper_gains": gains.metrics.get("settling_s_paper_gains"),
+                  "notes": list(dres.notes), "notices": list(dres.notices)}
         if dres.outcome == "fallback":
             st.message = (f"FELL BACK to the Eq. 22 gains (RS {dres.rs_fraction:.4f}) -> "
                           f"design/gains.yaml; why: {dres.fallback_reason}")
@@ -428,6 +429,8 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
         else:
             st.message = (f"RS fraction designed {dres.rs_fraction:.4f} vs paper "
                           f"{dres.rs_fraction_paper_gains:.4f} -> design/gains.yaml")
+        for n in (*dres.notes, *dres.notices):
+            st.message += f"; notice: {n}"
 
     # 4. code generation
     with _stage(timings, report, "codegen") as st:

@@ -112,6 +112,9 @@ def test_run_quick_writes_the_run_folder(tmp_path):
     assert abs(j["estimate"] - j["base"]) / j["base"] > 0.1
     # the design outcome is stated (designed, fallback or compromise)
     assert summary["design"]["outcome"] in ("designed", "fallback", "compromise")
+    # and every note and notice of the search reaches the report
+    for n in summary["design"]["notes"] + summary["design"]["notices"]:
+        assert f"Design notice: {n}." in report
 
 
 @pytest.mark.slow
