@@ -399,8 +399,14 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     # 3. design gains for the identified vehicle
     with _stage(timings, report, "design") as st:
         paper_gains = load_paper_gains(design_settings)
+        rng = None
+        if settings.design_grid == "logs":
+            from frictionlab.design.operating_range import operating_range
+
+            rng = operating_range(id_logs, design_settings.operating_range,
+                                  mu_floor=design_settings.mu_max)
         dres = run_design(identified, design_settings, design_progress,
-                          paper_gains=paper_gains)
+                          paper_gains=paper_gains, operating_range=rng)
         gains = dres.gains
         save_yaml(gains, out / "design" / "gains.yaml",
                   header="gains designed by this run" if dres.outcome != "fallback" else
@@ -408,7 +414,7 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
         from frictionlab.design.plots import plot_fig7
 
         fig7 = [str(Path(p).relative_to(out)) for p in
-                plot_fig7(identified, design_settings, gains, out / "design",
+                plot_fig7(identified, dres.settings or design_settings, gains, out / "design",
                           paper_gains=paper_gains)]
         design = {"rs_fraction": dres.rs_fraction,
                   "rs_fraction_paper_gains": dres.rs_fraction_paper_gains,
@@ -418,7 +424,12 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
                   "outcome": dres.outcome, "fallback_reason": dres.fallback_reason,
                   "settling_s": gains.metrics.get("settling_s"),
                   "settling_s_paper_gains": gains.metrics.get("settling_s_paper_gains"),
-                  "notes": list(dres.notes), "notices": list(dres.notices)}
+                  "notes": list(dres.notes), "notices": list(dres.notices),
+                  "operating_range": rng.as_dict() if rng is not None else None,
+                  "grid": rng.line() if rng is not None else
+                  (f"the design config's grid (vx {min(design_settings.validation_grid.vx):g}-"
+                   f"{max(design_settings.validation_grid.vx):g} m/s, mu <= "
+                   f"{design_settings.mu_max:g})")}
         if dres.outcome == "fallback":
             st.message = (f"FELL BACK to the Eq. 22 gains (RS {dres.rs_fraction:.4f}) -> "
                           f"design/gains.yaml; why: {dres.fallback_reason}")
@@ -431,6 +442,8 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
                           f"{dres.rs_fraction_paper_gains:.4f} -> design/gains.yaml")
         for n in (*dres.notes, *dres.notices):
             st.message += f"; notice: {n}"
+        if rng is not None:
+            st.message += f"; {rng.line()}"
 
     # 4. code generation
     with _stage(timings, report, "codegen") as st:

@@ -212,6 +212,8 @@ def _blocks(result, eval_logs, truths, estimates, settings, idres_plots):
     elif d.get("outcome") == "compromise":
         b.append(("p", "**The designed gains do not beat Eq. 22 on both counts**: "
                   + str(d.get("fallback_reason"))))
+    if d.get("grid"):
+        b.append(("p", f"Design grid: {d['grid']} (run setting `design_grid`)."))
     for n in (*d.get("notes", ()), *d.get("notices", ())):
         b.append(("p", f"Design notice: {n}."))
     b.append(("table", ["gains", "RS fraction (validation grid)"],

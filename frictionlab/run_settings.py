@@ -34,3 +34,7 @@ class RunSettings:
     identification_config: str = field(metadata={"doc": "identification settings"})
     estimator_config: str = field(metadata={"doc": "estimator settings"})
     seed: int = field(metadata={"doc": "sensor-noise seed of the simulated logs", "ge": 0})
+    design_grid: str = field(default="config", metadata={
+        "doc": "design grid: the design config's speeds and mu_max ('config'), or spanning "
+               "the identification logs as `design --log` does ('logs')",
+        "choices": ("config", "logs")})

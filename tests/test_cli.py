@@ -6,10 +6,12 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from frictionlab.cli import main
+from frictionlab.config import resolve_config
 from frictionlab.logs import read_log
 
 
@@ -115,6 +117,24 @@ def test_run_quick_writes_the_run_folder(tmp_path):
     # and every note and notice of the search reaches the report
     for n in summary["design"]["notes"] + summary["design"]["notices"]:
         assert f"Design notice: {n}." in report
+
+
+@pytest.mark.slow
+def test_run_can_design_on_the_grid_of_its_identification_logs(tmp_path):
+    cfg = tmp_path / "run.yaml"
+    text = Path(resolve_config("quick", "run")).read_text()
+    cfg.write_text(text.replace("evaluation_scenarios: [daily_driving, lateral_excitation]",
+                                "evaluation_scenarios: [daily_driving]")
+                   + "design_grid: logs\n")
+    out = tmp_path / "run"
+    assert main(["run", "--run-config", str(cfg), "--out", str(out)]) == 0
+    design = json.loads((out / "summary.json").read_text())["design"]
+    rng = design["operating_range"]
+    # the identification maneuvers drive 8-34 m/s on concrete (mu 0.925): the grid
+    # spans the speeds they drive, and mu_max is never lowered below the config's
+    assert rng["vx_min_m_s"] < 16.0 and rng["vx_max_m_s"] > 24.0 and rng["mu_max"] >= 1.0
+    assert rng["logs"] and all(name.endswith(".csv") for name in rng["logs"])
+    assert f"Design grid: {design['grid']}" in (out / "report.md").read_text()
 
 
 @pytest.mark.slow
