@@ -5,7 +5,10 @@ steering torques and no wheel speeds).  Skipped when ``../shared`` is absent.
 Measured 2026-12-17 (``python bench/stanford.py``): median mu_hat 1.016 at >= 0.8 g
 (target 1.0-1.3: met); sideslip RMSE 0.651 deg (target 0.6 deg: MISSED by 0.05 deg; the
 dataset's own linear KF 0.89 deg, beta = 0 1.69 deg).  The sideslip bound below is a
-regression guard at the measured value, not the target.
+regression guard at the measured value, not the target.  Why it is missed (measured, see
+``docs/ekf.md``): the log's front axle is about 0.6 times as stiff as its rear axle, and
+the vehicle file has one Brush stiffness for both
+(``test_the_front_axle_is_softer_than_the_one_shared_tire``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from frictionlab.estimates import read_estimate
 from frictionlab.io.ingest import load_measurements
 
 LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford-20140222" / "log.csv"
+BENCH = Path(__file__).resolve().parents[1] / "bench" / "stanford.py"
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not LOG.is_file(), reason=f"the shared real log {LOG} is absent")]
@@ -47,3 +51,26 @@ def test_identify_then_estimate_on_the_track_log(tmp_path, capsys):
     beta_ref = np.arctan2(log["vy_ref"], log["vx"])
     rmse = np.degrees(np.sqrt(np.mean((est.beta_hat - beta_ref) ** 2)))
     assert rmse <= 0.7  # regression guard at the measured 0.651 deg; the 0.6 deg target is missed
+
+
+def test_the_front_axle_is_softer_than_the_one_shared_tire():
+    """The limit of the force-only estimate on this log, as ``bench/stanford.py`` measures it.
+
+    Eq. 38 axle forces against the slip angles from ``vy_ref``: the front axle's small-slip
+    stiffness is below 0.7 of the rear's (measured 64.8 / 106.5 kN/rad = 0.61), a Brush
+    fit per axle leaves at most 0.75 of the residual RMS of one shared stiffness (measured
+    293 N / 462 N = 0.63), and its front stiffness is below 0.7 of its rear (75.4 / 126.6
+    kN/rad = 0.60).  The packaged vehicle file cannot express this.
+    """
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_stanford", BENCH)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    check = bench.tire_check(LOG, "stanford_track_car", 1.087)
+    small = check["small_slip_axle_stiffness"]
+    assert small["front"] < 0.7 * small["rear"]
+    per_axle, shared = check["brush_fit_per_axle"], check["brush_fit_shared"]
+    assert per_axle["residual_rms_N"] < 0.75 * shared["residual_rms_N"]
+    assert per_axle["front"] < 0.7 * per_axle["rear"]
