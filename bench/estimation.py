@@ -270,6 +270,7 @@ def run_truth(tire: str, out_dir: Path, quick: bool) -> dict[str, Any]:
                                          "rs_fraction_unit_gains", "fallback_reason",
                                          "l1_form", "gains")},
         "identification_warnings": list(res.identification_warnings),
+        "stiffness_map": stiffness_record(out_dir),
         "evaluations": {sc: {m: evaluation_record(evs[sc]) for m, evs in by_method.items()
                              if sc in evs}
                         for sc in settings.evaluation_scenarios},
@@ -277,6 +278,19 @@ def run_truth(tire: str, out_dir: Path, quick: bool) -> dict[str, Any]:
         "targets": {m: targets(evs) for m, evs in by_method.items()},
         "pipeline_summary": res.summary,
     }
+
+
+def stiffness_record(run_dir: Path) -> dict[str, Any]:
+    """The identified K(mu) map of a run and its tire curve (``identified.report.json``).
+
+    ``curve`` is the family chosen by fit quality and ``rms_by_curve_N`` the driven-force
+    RMS residual [N] of each family tried (docs/identification.md); None if the report
+    has no such entry.
+    """
+    rep = json.loads((run_dir / "identification" / "identified.report.json").read_text())
+    curve = rep.get("stiffness_curve") or {}
+    return {"points": rep.get("stiffness_map"), "curve": curve.get("chosen"),
+            "rms_by_curve_N": curve.get("rms_by_curve_N")}
 
 
 def _clean(obj: Any) -> Any:

@@ -32,7 +32,11 @@ from frictionlab.identification.utilisation import peak_utilisation
 from frictionlab.identification.validation import validate_vehicle
 from frictionlab.io.record import Log
 from frictionlab.io.validation import check_time_base
-from frictionlab.models.parameters import StiffnessPoint, VehicleParameters
+from frictionlab.models.longitudinal import STIFFNESS_CURVES
+from frictionlab.models.parameters import (
+    StiffnessPoint,
+    VehicleParameters,
+)
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +62,12 @@ class IdentificationResult:
     stiffness_sources: tuple[str, ...] = ()
     """Origin of each point of ``vehicle.longitudinal.stiffness_map`` (same order): the
     log it was identified from, or ``base vehicle (not identified)``."""
+    stiffness_curve: str = "brush"
+    """Tire family of the K(mu) map (:data:`frictionlab.models.longitudinal.STIFFNESS_CURVES`),
+    the one whose fit of the K logs had the smaller residual."""
+    stiffness_curve_rms: dict = field(default_factory=dict)
+    """RMS residual [N] of the driven force over all K logs, per family tried (pooled
+    ``residual_rms["Fx"]`` of the fits)."""
 
     def parameter(self, name: str) -> ParameterEstimate:
         """The final estimate called ``name`` (KeyError if absent)."""
@@ -140,6 +150,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
     names = [lg.source.name if lg.source else f"log {i}" for i, lg in enumerate(logs)]
     veh = base
     validation: dict = {}
+    curve, curve_rms = base.longitudinal.stiffness_curve, {}
 
     if "longitudinal" in groups:
         cd_segs = segs("coast_down")
@@ -174,21 +185,39 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                                                     drag_area=cda))
         if _need(ss_segs, missing("small_slip"), "longitudinal", None, skipped,
                  "longitudinal stiffness K"):
+            k_logs = [(i, [s for s in ss_segs if s.log_index == i]) for i in range(len(logs))]
+            k_logs = [(i, mine) for i, mine in k_logs if mine]
+            by_curve: dict[str, list[FitResult]] = {}
+            for curve in STIFFNESS_CURVES:
+                by_curve[curve] = []
+                for i, mine in k_logs:
+                    say(f"longitudinal stiffness fit ({curve} curve), log {i}, "
+                        f"{len(mine)} segment(s)")
+                    by_curve[curve].append(fit_stiffness(logs[i], mine, veh, settings, f_r, cda,
+                                                         verbose, resistance_cov=res_cov,
+                                                         curve=curve))
+            curve_rms = {c: _pooled_rms(fs) for c, fs in by_curve.items()}
+            curve = min(curve_rms, key=curve_rms.get)
+            if len(curve_rms) > 1:
+                notes.append("K(mu) map tire family chosen by fit quality: " + ", ".join(
+                    f"{c} {r:.1f} N RMS" for c, r in curve_rms.items()) + f" -> {curve}")
             points, point_logs = [], []
-            for i, lg in enumerate(logs):
-                mine = [s for s in ss_segs if s.log_index == i]
-                if not mine:
-                    continue
-                say(f"longitudinal stiffness fit, log {i}, {len(mine)} segment(s)")
-                kf = fit_stiffness(lg, mine, veh, settings, f_r, cda, verbose,
-                                   resistance_cov=res_cov)
+            for (i, _), kf in zip(k_logs, by_curve[curve], strict=True):
                 fits.append(kf)
                 est = kf.estimates[0]
                 params.append(replace(est, name=f"longitudinal.K[mu={kf.plot_data['mu']:.3f}]"))
                 points.append(StiffnessPoint(mu=round(kf.plot_data["mu"], 6), K=est.value))
                 point_logs.append(names[i])
             merged, k_sources = _merge_map(veh, points, settings, point_logs)
-            veh = replace(veh, longitudinal=replace(veh.longitudinal, stiffness_map=merged))
+            if curve != "brush" and BASE_SOURCE in k_sources:
+                loud.append(f"the K(mu) map mixes {curve} points identified here with base "
+                            f"points of the Brush curve (mu "
+                            + ", ".join(f"{p.mu:g}" for p, src in zip(merged, k_sources,
+                                                                      strict=True)
+                                        if src == BASE_SOURCE)
+                            + "): give a log per surface or longitudinal.map_mode: per_log")
+            veh = replace(veh, longitudinal=replace(veh.longitudinal, stiffness_map=merged,
+                                                    stiffness_curve=curve))
 
     tire_fit = None
     if "tire" in groups:
@@ -247,7 +276,14 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                                       for i, lg in enumerate(logs)),
                                 skipped, validation, tuple(notes), tuple(loud),
                                 k_sources or tuple(BASE_SOURCE for _ in
-                                                   veh.longitudinal.stiffness_map))
+                                                   veh.longitudinal.stiffness_map),
+                                curve, curve_rms)
+
+
+def _pooled_rms(fits: list[FitResult]) -> float:
+    """RMS [N] of the driven-force residuals pooled over per-log K fits."""
+    n = sum(f.n_samples for f in fits)
+    return float(np.sqrt(sum(f.residual_rms["Fx"] ** 2 * f.n_samples for f in fits) / max(n, 1)))
 
 
 BASE_SOURCE = "base vehicle (not identified)"

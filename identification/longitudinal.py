@@ -1,10 +1,13 @@
 """Longitudinal identification: slip stiffness K (Eq. 29) and coast-down (Eqs. 27-28).
 
-K is the *initial slope* of the Brush curve: the driven-axle force
+K is the *initial slope* of a tire curve: the driven-axle force
 ``F = m ax + f_r m g + rho CdA vx^2/2 + m g sin(grade) + (rotating masses)`` is fitted by
-the combined-slip Brush model (Eq. 34, alpha = 0) with ``C_kappa = K`` as the unknown,
-per-wheel loads with longitudinal load transfer and mu from ``mu_ref``.  A plain secant
-``F/kappa`` would be ~12 % low at 1 % slip on concrete (the brush bends early).
+the curve of one family (``curve``, :data:`frictionlab.models.longitudinal.STIFFNESS_CURVES`)
+with K as the unknown, per-wheel loads with longitudinal load transfer and mu from
+``mu_ref``: the Brush curve (Eq. 34, alpha = 0, ``C_kappa = K``) or the Magic-Formula
+similarity curve (slip stiffness proportional to the load).  The runtime inverts the map
+on the secant of the same curve at the slip its RLS sees, so K means the same in both.
+A plain secant ``F/kappa`` would be ~12 % low at 1 % slip on a Brush tire on concrete.
 
 Coast-down: ``(m + 4 J_w/R^2) ax = -(f_r m g + rho CdA vx^2/2) - m g sin(grade)``, linear in
 ``(f_r, CdA)``, fitted on the straight, undriven, decelerating segments.
@@ -24,8 +27,7 @@ from frictionlab.identification.results import FitResult
 from frictionlab.identification.segments import Segment, driven_wheels
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.io.record import Log
-from frictionlab.models.brush import brush_combined_slip
-from frictionlab.models.longitudinal import mu_from_stiffness
+from frictionlab.models.longitudinal import longitudinal_tire_force, mu_from_stiffness
 from frictionlab.models.parameters import GRAVITY, VehicleParameters
 
 log = logging.getLogger(__name__)
@@ -94,8 +96,14 @@ def fit_coast_down(logs: list[Log], segments: list[Segment], veh: VehicleParamet
 def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
                   settings: IdentificationSettings, rolling_resistance: float,
                   drag_area: float, verbose: bool = False,
-                  resistance_cov: np.ndarray | None = None) -> FitResult:
+                  resistance_cov: np.ndarray | None = None,
+                  curve: str = "brush") -> FitResult:
     """Longitudinal slip stiffness K [N] of one log (one surface) from small-slip segments.
+
+    ``curve`` is the tire family through which K gives ``Fx(kappa)``
+    (:func:`frictionlab.models.longitudinal.longitudinal_tire_force`; K at the static load
+    of a driven tire).  The fit's ``residuals["Fx"]`` [N] and ``n_samples`` compare the
+    families on the same data (:func:`frictionlab.identification.api.identify`).
 
     ``rolling_resistance`` and ``drag_area`` enter the driven force as known values.
     When they are estimates (coast-down) with covariance ``resistance_cov`` (2x2, of
@@ -108,6 +116,7 @@ def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
     m, R = veh.mass, veh.wheel_radius  # noqa: N806
     rho = veh.longitudinal.air_density
     drv = driven_wheels(veh)
+    fz_static = {"fl": veh.Fz_front, "fr": veh.Fz_front, "rl": veh.Fz_rear, "rr": veh.Fz_rear}
     undriven = [w for w in ("fl", "fr", "rl", "rr") if w not in drv]
     Jw = settings.longitudinal.wheel_inertia  # noqa: N806
     smap = veh.longitudinal.stiffness_map
@@ -140,8 +149,7 @@ def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
         model = 0.0
         for w in drv:
             kap = (ca.DM(om[w][sl] * R) - vref) / ca.fmax(vref, 1.0)
-            fx, _, _ = brush_combined_slip(kap, 0.0, mu, ca.DM(loads[w]),
-                                           veh.tire.cp, veh.tire.l, K)
+            fx = longitudinal_tire_force(kap, mu, ca.DM(loads[w]), K, fz_static[w], curve)
             model = model + fx
             kap_all.append(ca.Function("k", [x], [kap]))
         res.append((ca.DM(F) - model) / 100.0)
@@ -174,7 +182,8 @@ def fit_stiffness(lg: Log, segments: list[Segment], veh: VehicleParameters,
         mu_from_stiffness(Kv, mus, Ks))
     est = make_estimate("longitudinal.K", Kv, Kv * float(np.sqrt(cov[0, 0])), "N", z, n0,
                         len(segments), rr, sol,
-                        note=f"initial slope of the Brush Fx(kappa) curve (C_kappa), {mu_txt}")
+                        note=f"initial slope of the {curve} Fx(kappa) curve at the static "
+                             f"load, {mu_txt}")
     kap_num = [np.asarray(f(sol.x)).ravel() for f in kap_all]
     kap_mean = np.concatenate([np.mean(kap_num[i * len(drv):(i + 1) * len(drv)], axis=0)
                                for i in range(len(segments))])

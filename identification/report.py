@@ -64,6 +64,8 @@ def report_data(res: IdentificationResult, out_yaml: str | None = None) -> dict[
         "warnings": list(res.warnings),
         "stiffness_map": [{"mu": p.mu, "K": p.K, "source": src} for p, src in zip(
             res.vehicle.longitudinal.stiffness_map, res.stiffness_sources, strict=False)],
+        "stiffness_curve": {"chosen": res.stiffness_curve,
+                            "rms_by_curve_N": res.stiffness_curve_rms},
     })
 
 
@@ -168,8 +170,11 @@ def markdown(res: IdentificationResult, data: dict, plots: list[Path]) -> str:
                           "driven only by the measured driver + assist torque and speed "
                           f"(mu {vv['mu']:.3f}): fit {fits} (Fig. 17 analogue)."]
     if res.stiffness_sources:
-        lines += ["", "## Longitudinal stiffness map K(mu)", "", "| mu [-] | K [N] | source |",
-                  "|---|---|---|"]
+        lines += ["", "## Longitudinal stiffness map K(mu)", "",
+                  f"Tire curve of the map: **{res.stiffness_curve}**"
+                  + ("" if not res.stiffness_curve_rms else " (driven-force RMS residual: "
+                     + ", ".join(f"{c} {r:.1f} N" for c, r in res.stiffness_curve_rms.items())
+                     + ")"), "", "| mu [-] | K [N] | source |", "|---|---|---|"]
         lines += [f"| {p.mu:.4g} | {p.K:.6g} | {src} |" for p, src in zip(
             res.vehicle.longitudinal.stiffness_map, res.stiffness_sources, strict=False)]
     if res.skipped:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.casadi_ops import safe_speed
 from frictionlab.models.parameters import GRAVITY
 
@@ -92,3 +93,79 @@ def stiffness_from_mu(mu, mus, Ks):  # noqa: N803
 def mu_from_stiffness(K, mus, Ks):  # noqa: N803
     """Inverse of :func:`stiffness_from_mu` for a strictly increasing map [-] (Table 2)."""
     return stiffness_from_mu(K, Ks, mus)
+
+
+STIFFNESS_CURVES = ("brush", "magic_formula")
+"""Tire families of the K(mu) map: the curve through which K and mu give ``Fx(kappa)``."""
+
+SIMILARITY_SHAPE = 1.65
+"""Shape factor ``C`` of the Magic-Formula similarity curve [-] (Pacejka's typical ``Cx``).
+
+Fixed, not fitted: below 2 % slip the data fix the slope and the secant's curvature,
+not ``B``, ``C`` and ``E`` apart; the curvature of the secant,
+``1 - (B kappa)^2 ((1 + E)/3 + C^2/6)``, is second order whatever ``C``."""
+
+SIMILARITY_CURVATURE = 0.0
+"""Curvature factor ``E`` of the Magic-Formula similarity curve [-]."""
+
+
+def similarity_longitudinal_force(kappa, mu, Fz, K, Fz_ref):  # noqa: N803
+    """Magic-Formula similarity longitudinal force of one tire ``Fx`` [N].
+
+    ``Fx = D sin(C atan(B kappa - E (B kappa - atan(B kappa))))`` with the peak
+    ``D = mu Fz``, the slope ``B C D = K Fz / Fz_ref`` (slip stiffness proportional to the
+    load, Pacejka's similarity method) and :data:`SIMILARITY_SHAPE`,
+    :data:`SIMILARITY_CURVATURE`.  Unlike the Brush curve of Eq. 34, whose secant
+    ``Fx/kappa`` falls linearly with the slip from ``K``, this curve's secant is flat to
+    second order: the shape of measured tires below the peak.
+
+    Parameters
+    ----------
+    kappa : longitudinal slip [-] (driving positive)
+    mu : road friction coefficient [-]
+    Fz : normal load of the tire [N]
+    K : slip stiffness ``dFx/dkappa`` at zero slip and load ``Fz_ref`` [N] (the map's K)
+    Fz_ref : load at which the map's K applies (static load of a driven tire) [N]
+    """
+    C, E = SIMILARITY_SHAPE, SIMILARITY_CURVATURE  # noqa: N806
+    D = ca.fmax(mu * Fz, 1e-3)  # noqa: N806
+    B = K * Fz / Fz_ref / (C * D)  # noqa: N806
+    bk = B * kappa
+    return D * ca.sin(C * ca.atan(bk - E * (bk - ca.atan(bk))))
+
+
+def longitudinal_tire_force(kappa, mu, Fz, K, Fz_ref, curve: str = "brush"):  # noqa: N803
+    """Pure longitudinal force of one tire on a K(mu) map's curve ``Fx`` [N] (Eqs. 29, 34).
+
+    ``curve`` (:data:`STIFFNESS_CURVES`) says what K means: ``"brush"`` is the Brush
+    curve of Eq. 34 at zero slip angle with ``C_kappa = K`` for every load (the paper's);
+    ``"magic_formula"`` is :func:`similarity_longitudinal_force`.  Identification
+    (``identification/longitudinal.py``) and the runtime's K -> mu inversion (secants at
+    the RLS's mean slip) must use the same curve, or K means two things.
+
+    Parameters
+    ----------
+    kappa : longitudinal slip [-]
+    mu : road friction coefficient [-]
+    Fz : normal load of the tire [N]
+    K : the map's slip stiffness [N]
+    Fz_ref : load of the map's K [N] (used by ``"magic_formula"`` only)
+    curve : ``"brush"`` or ``"magic_formula"``
+    """
+    if curve == "brush":
+        # at zero slip angle the Brush Fx depends on cp and l only through C_kappa = K
+        return brush_combined_slip(kappa, 0.0, mu, Fz, 1.0, 1.0, K)[0]
+    if curve == "magic_formula":
+        return similarity_longitudinal_force(kappa, mu, Fz, K, Fz_ref)
+    raise ValueError(f"unknown stiffness curve {curve!r}; expected one of {STIFFNESS_CURVES}")
+
+
+def stiffness_secant(kappa, mu, Fz, K, curve: str = "brush"):  # noqa: N803
+    """Secant ``Fx/kappa`` [N] of a map node's curve at slip ``kappa`` and load ``Fz``.
+
+    What the small-slip RLS on Eq. 30 measures (``y/phi`` at the mean slip); inverting the
+    map on it instead of on K removes the curve's bend (Brush: about 12 % at 1 % slip on
+    concrete).  ``Fz`` is also the load of the map's K (the static load of a driven tire).
+    """
+    k = ca.fmax(kappa, 1e-4)
+    return longitudinal_tire_force(k, mu, Fz, K, Fz, curve) / k

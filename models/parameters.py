@@ -78,6 +78,11 @@ class LongitudinalParameters:
     air_density: float = _num("kg/m^3", "air density rho (Eq. 28)", gt=0.0, lt=5.0)
     stiffness_map: tuple[StiffnessPoint, ...] = field(
         metadata={"doc": "K(mu) map, strictly increasing in mu (Table 2)", "min_items": 1})
+    stiffness_curve: str = field(default="brush", metadata={
+        "doc": "tire family through which the map's K gives Fx(kappa): 'brush' (Eq. 34, "
+               "C_kappa = K at every load) or 'magic_formula' (similarity curve, slip "
+               "stiffness proportional to the load); chosen by identify",
+        "choices": ("brush", "magic_formula")})
 
     def drag_force(self, vx: float) -> float:
         """Aerodynamic drag ``rho Cd A vx^2 / 2`` [N] (Eq. 28)."""

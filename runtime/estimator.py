@@ -43,7 +43,11 @@ from frictionlab.models.casadi_ops import clip, safe_speed
 from frictionlab.models.filters import FILTER_NAMES, filtered_aligning_moment
 from frictionlab.models.integration import rk4
 from frictionlab.models.lateral_plant import lateral_model
-from frictionlab.models.longitudinal import large_slip_regression, small_slip_regression
+from frictionlab.models.longitudinal import (
+    large_slip_regression,
+    small_slip_regression,
+    stiffness_secant,
+)
 from frictionlab.models.observer_gain import observer_gain_matrix
 from frictionlab.models.parameters import ModelParameters, ObserverGains, VehicleParameters
 from frictionlab.models.vehicle import body_sideslip
@@ -91,19 +95,25 @@ class StepFunction:
 
 
 def _stiffness_secants(veh: VehicleParameters, kappa_bar):
-    """Secant ``Fx/kappa`` of each map node at the slip ``kappa_bar`` [N] (brush, Eq. 34).
+    """Secant ``Fx/kappa`` of each map node at the slip ``kappa_bar`` [N] (Eqs. 30, 34).
 
     The small-slip RLS measures a secant of the tire curve; inverting the map at the
-    secant (instead of at the initial slope K) removes the bias of the brush curve's
-    early bend (about 12 % at 1 % slip on concrete).
+    secant (instead of at the initial slope K) removes the bias of the curve's early bend
+    (Brush: about 12 % at 1 % slip on concrete). The curve is the one the map was
+    identified with (``longitudinal.stiffness_curve``), so K means the same thing here
+    and in identification.
     """
     mus = [p.mu for p in veh.longitudinal.stiffness_map]
     secants = []
     fz = veh.Fz_rear if veh.drive == "rear" else veh.Fz_front
     k = ca.fmax(kappa_bar, 1e-4)
+    curve = veh.longitudinal.stiffness_curve
     for p in veh.longitudinal.stiffness_map:
-        fx = brush_combined_slip(k, 0.0, p.mu, fz, veh.tire.cp, veh.tire.l, p.K)[0]
-        secants.append(fx / k)
+        if curve == "brush":  # the expression of every build before the curve choice
+            secants.append(brush_combined_slip(k, 0.0, p.mu, fz, veh.tire.cp, veh.tire.l,
+                                               p.K)[0] / k)
+        else:
+            secants.append(stiffness_secant(k, p.mu, fz, p.K, curve))
     return mus, secants
 
 
