@@ -5,7 +5,9 @@
 The log (``shared/data/stanford-20140222``, 100 Hz, GPS/INS sideslip reference, no
 steering torques, no wheel speeds) goes the documented route: ``frictionlab identify
 --only tire --config track`` on the log itself (cp*l^2 and mu), then ``--method force``
-(the packaged EKF noise) with the identified vehicle.  For comparison the same estimator
+(the packaged EKF noise) with the identified vehicle; when identify writes a ``lateral_tire``
+block (per-axle similarity tire, ``identification.lateral_tire`` below gives both residuals)
+the force-only EKF runs on it.  For comparison the same estimator
 also runs with the packaged ``stanford_track_car`` (its tire values are guesses).
 Printed per run:
 
@@ -63,9 +65,9 @@ def rms_deg(x: np.ndarray) -> float:
     return float(np.degrees(np.sqrt(np.mean(x**2))))
 
 
-def identify(log_path: Path, vehicle: str, folder: Path) -> tuple[Path, float]:
-    """``frictionlab identify --only tire`` on the log: the identified vehicle file and
-    the identification's mu."""
+def identify(log_path: Path, vehicle: str, folder: Path) -> tuple[Path, float, dict]:
+    """``frictionlab identify --only tire`` on the log: the identified vehicle file, the
+    identification's mu and its lateral-tire family choice (residuals, the written block)."""
     out = folder / "identified.yaml"
     code = cli_main(["identify", str(log_path), "--channel-map", "stanford_20140222",
                  "--vehicle", vehicle, "--config", "track", "--only", "tire",
@@ -74,7 +76,13 @@ def identify(log_path: Path, vehicle: str, folder: Path) -> tuple[Path, float]:
         raise SystemExit(f"bench/stanford.py: identify failed (exit {code})")
     report = json.loads(out.with_suffix(".report.json").read_text())
     mu = next(p["value"] for p in report["parameters"] if p["name"] == "mu_test_surface")
-    return out, float(mu)
+    family = next((f.get("diagnostics", {}).get("family") for f in report["fits"]
+                   if f["name"] == "lateral_tire"), None)
+    lt = load_vehicle(str(out)).lateral_tire
+    family = {"choice": family, "vehicle_block": None if lt is None else {
+        "C_alpha_front": lt.C_alpha_front, "C_alpha_rear": lt.C_alpha_rear,
+        "shape_C": lt.shape_C, "curvature_E": lt.curvature_E}}
+    return out, float(mu), family
 
 
 def _brush_axle(alpha, mu, loads, stiffness):
@@ -176,7 +184,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = args.lib_root or Path(tmp)
         t0 = time.perf_counter()
-        identified, mu_identified = identify(args.log, args.vehicle, Path(tmp))
+        identified, mu_identified, family = identify(args.log, args.vehicle, Path(tmp))
         t_identify = time.perf_counter() - t0
         runs = [run(args.log, str(identified), "ekf", root / "identified"),
                 run(args.log, args.vehicle, "ekf", root / "packaged"),
@@ -186,7 +194,8 @@ def main() -> None:
         tires = tire_check(args.log, str(identified), mu_identified)
     print(json.dumps({"log": str(args.log), "base_vehicle": args.vehicle, "method": "force",
                       "identification": {"mu": mu_identified,
-                                         "seconds": round(t_identify, 1)},
+                                         "seconds": round(t_identify, 1),
+                                         "lateral_tire": family},
                       "targets": {"beta_rmse_deg": 0.6, "dataset_kf_beta_rmse_deg": 0.89,
                                   "mu_median_high_g": [1.0, 1.3]},
                       "runs": runs, "tire_check": tires}, indent=2))

@@ -27,13 +27,19 @@ from frictionlab.identification.steering import (
     simulate_steering,
     steering_segments,
 )
-from frictionlab.identification.tire import fit_tire, tire_data
+from frictionlab.identification.tire import (
+    LATERAL_TIRE_SHAPE,
+    fit_lateral_tire,
+    fit_tire,
+    tire_data,
+)
 from frictionlab.identification.utilisation import peak_utilisation
 from frictionlab.identification.validation import validate_vehicle
 from frictionlab.io.record import Log
 from frictionlab.io.validation import check_time_base
 from frictionlab.models.longitudinal import STIFFNESS_CURVES
 from frictionlab.models.parameters import (
+    LateralTireParameters,
     StiffnessPoint,
     VehicleParameters,
 )
@@ -243,6 +249,21 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                                                 l=lv))
             else:
                 veh = replace(veh, tire=replace(veh.tire, cp=cpl2 / veh.tire.l**2))
+            # the lateral tire beside the Brush: fitted on the same samples, written only
+            # when its residual is smaller by the margin (the Brush's numbers are unchanged)
+            say("lateral tire fit (similarity curve, per-axle stiffness)")
+            lt_fit = fit_lateral_tire(d, veh, settings, tire_fit, util, verbose)
+            fits.append(lt_fit)
+            params += list(lt_fit.estimates)
+            notes += list(lt_fit.notes)
+            if lt_fit.diagnostics["family"]["chosen"] == "similarity":
+                veh = replace(veh, lateral_tire=LateralTireParameters(
+                    family="similarity",
+                    C_alpha_front=lt_fit.estimate("lateral_tire.C_alpha_front").value,
+                    C_alpha_rear=lt_fit.estimate("lateral_tire.C_alpha_rear").value,
+                    shape_C=LATERAL_TIRE_SHAPE[0], curvature_E=LATERAL_TIRE_SHAPE[1]))
+            else:
+                veh = replace(veh, lateral_tire=None)
 
     if "steering" in groups:
         tr = segs("transient")

@@ -42,7 +42,12 @@ from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.utilisation import PeakUtilisation, fit_data_utilisation
 from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
-from frictionlab.models.longitudinal import stiffness_from_mu
+from frictionlab.models.lateral_tire import similarity_combined_slip
+from frictionlab.models.longitudinal import (
+    SIMILARITY_CURVATURE,
+    SIMILARITY_SHAPE,
+    stiffness_from_mu,
+)
 from frictionlab.models.parameters import SteeringParameters, VehicleParameters
 from frictionlab.models.steering import aligning_moment_sensor
 from frictionlab.models.vehicle import axle_forces_from_measurements
@@ -547,3 +552,117 @@ def _mu_estimate(d: TireData, settings: IdentificationSettings, mu_v: float, mu_
             "saturation": {"fit_peak_utilisation": peak_fit, "ratio": ratio,
                            "min_ratio": ts.mu_saturation_min, "saturated": saturated}}
     return est, diag
+
+
+# ---- the lateral tire family beside the Brush (vehicle.lateral_tire) ----------------------
+LATERAL_TIRE_SHAPE = (SIMILARITY_SHAPE, SIMILARITY_CURVATURE)
+"""Shape and curvature factors ``(C, E)`` of the similarity lateral tire [-], fixed, not
+fitted: steady-state cornering data reach the peak but not beyond it, where they act.  On
+the Stanford track log the residual changes by 0.3 N RMS between C = 1.01 and 1.6 (E
+following C), and with C fixed, E came out 0.95 +- 3.4 at its bound with mu 1.23 +- 0.59
+(β RMSE of the force EKF 1.07 deg).  They are the K(mu) map's similarity curve's
+(:mod:`frictionlab.models.longitudinal`): the combined-slip reduction uses one curve in both
+directions."""
+
+LATERAL_TIRE_MARGIN = 0.05
+"""Relative reduction of the RMS axle-force residual the similarity tire must reach over
+the Brush fit to be written into the vehicle file [-]: it has two more parameters (a second
+stiffness, ``E``), so on a Brush tire it fits the noise a little better without being
+a better model."""
+
+
+def lateral_tire_model(d: TireData, veh: VehicleParameters, c_front, c_rear, C, E, mu):  # noqa: N803
+    """Model ``(Ff, Fr)`` [N] of Eq. 38 with the similarity tire per wheel at the measured
+    slips and loads (:func:`~frictionlab.models.lateral_tire.similarity_combined_slip`,
+    slip stiffness from the K(mu) map as in :func:`tire_model`); ``c_front``, ``c_rear``:
+    cornering stiffness of one tire [N/rad]."""
+    smap = veh.longitudinal.stiffness_map
+    ck = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])
+    forces = {}
+    for w in WHEELS:
+        c = c_front if w in ("fl", "fr") else c_rear
+        fx, fy = similarity_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
+                                          ca.DM(d.Fz[w]), c, C, E, ck)
+        forces[w] = (fx, fy, ca.DM.zeros(len(d.delta)))
+    ff, fr, _ = _axle_outputs(d, veh, forces)
+    return ff, fr
+
+
+def fit_lateral_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
+                     brush: FitResult, utilisation: PeakUtilisation | None = None,
+                     verbose: bool = False) -> FitResult:
+    """Fit the similarity lateral tire to the Brush fit's samples (IPOPT, exact derivatives).
+
+    ``x = (ln C_alpha,f / C0, ln C_alpha,r / C0[, ln mu])`` with ``C0 = 2 cp l^2`` of the
+    Brush fit and the shape :data:`LATERAL_TIRE_SHAPE`; residuals the axle forces of Eq. 38 (``Ff``,
+    ``Fr``, both in units of 1 kN, unweighted), ``mu`` the log's ``mu_ref`` or fitted with
+    the same lower bound as the Brush fit.  ``diagnostics['family']`` compares the pooled
+    RMS ``sqrt((rms_Ff^2 + rms_Fr^2)/2)`` [N] with the Brush fit's and says whether the
+    similarity tire wins by :data:`LATERAL_TIRE_MARGIN`.
+    """
+    z = settings.uncertainty.confidence_z
+    c0 = 2.0 * brush.estimate("tire.cp_l2").value
+    est_mu = d.mu_ref is None
+    names = ["C_alpha_front", "C_alpha_rear"] + (["mu"] if est_mu else [])
+    x = ca.SX.sym("x", len(names))
+    c_f, c_r = c0 * ca.exp(x[0]), c0 * ca.exp(x[1])
+    shape_c, curv_e = LATERAL_TIRE_SHAPE
+    lbx = np.array([-3.0, -3.0] + ([0.0] if est_mu else []))
+    ubx = np.array([3.0, 3.0] + ([0.0] if est_mu else []))
+    x0 = np.zeros(len(names))
+    if est_mu:
+        mu0 = float(brush.plot_data["mu"])
+        mu_min = brush.plot_data.get("mu_bound")
+        lbx[-1] = np.log(max(mu_min or 0.0, MU_MIN) / mu0)
+        ubx[-1] = np.log(MU_MAX / mu0)
+        mu = mu0 * ca.exp(x[-1])
+    else:
+        mu = ca.DM(d.mu_ref)
+    ff_m, fr_m = lateral_tire_model(d, veh, c_f, c_r, shape_c, curv_e, mu)
+    order = np.argsort(d.seg_id, kind="stable")
+    res = ca.vertcat((ca.DM(d.Ff[order]) - ff_m[order]) / 1000.0,
+                     (ca.DM(d.Fr[order]) - fr_m[order]) / 1000.0)
+    prob = LeastSquaresProblem(x, res, max_iter=settings.tire.max_iter, verbose=verbose,
+                               name="lateral_tire_fit")
+    sol = prob.solve(x0, lbx, ubx)
+    n = len(d.Ff)
+    r_f, r_r = 1000.0 * sol.residuals[:n], 1000.0 * sol.residuals[n:]
+    resid = {"Ff": rms(r_f), "Fr": rms(r_r)}
+    pooled = float(np.sqrt(0.5 * (resid["Ff"] ** 2 + resid["Fr"] ** 2)))
+    brush_rms = float(np.sqrt(0.5 * (brush.residual_rms["Ff"] ** 2
+                                     + brush.residual_rms["Fr"] ** 2)))
+    wins = bool(pooled < (1.0 - LATERAL_TIRE_MARGIN) * brush_rms)
+    seg_sorted = d.seg_id[order]
+    ranges = []
+    for k in range(2):
+        for s in np.unique(seg_sorted):
+            idx = np.flatnonzero(seg_sorted == s)
+            ranges.append((k * n + int(idx[0]), k * n + int(idx[-1]) + 1))
+    cov, _info = covariance(prob.jacobian(sol.x), sol.residuals, ranges,
+                            max_lag=int(round(settings.uncertainty.max_lag / 0.05)),
+                            clusters=np.tile(seg_sorted, 2))
+    xs = sol.x
+    common = {"z": z, "n_samples": n, "n_segments": d.n_segments, "sol": sol}
+    cf_v, cr_v = c0 * np.exp(xs[0]), c0 * np.exp(xs[1])
+    ests = [make_estimate("lateral_tire.C_alpha_front", cf_v, cf_v * np.sqrt(cov[0, 0]),
+                          "N/rad", residual_rms=resid["Ff"], **common),
+            make_estimate("lateral_tire.C_alpha_rear", cr_v, cr_v * np.sqrt(cov[1, 1]),
+                          "N/rad", residual_rms=resid["Fr"], **common,
+                          note=f"shape_C {shape_c:g} and curvature_E {curv_e:g} fixed")]
+    if est_mu:
+        mu_v = float(mu0 * np.exp(xs[-1]))
+        ests.append(make_estimate("lateral_tire.mu", mu_v, mu_v * np.sqrt(cov[-1, -1]), "-",
+                                  residual_rms=pooled, **common,
+                                  note="the similarity fit's own mu (mu_test_surface is the "
+                                       "Brush fit's)"))
+    verdict = "written to the vehicle file" if wins else "not written (the Brush is kept)"
+    note = (f"lateral tire family by fit quality: Brush {brush_rms:.1f} N RMS, similarity "
+            f"(per-axle C_alpha {cf_v:.0f} / {cr_v:.0f} N/rad per tire, C {shape_c:g}, "
+            f"E {curv_e:g}) {pooled:.1f} N RMS; the similarity tire must be "
+            f"{LATERAL_TIRE_MARGIN:.0%} better: {verdict}")
+    diag = {"family": {"brush_rms_N": brush_rms, "similarity_rms_N": pooled,
+                       "margin": LATERAL_TIRE_MARGIN, "chosen": "similarity" if wins
+                       else "brush"}}
+    log.info("lateral tire fit: %s", note)
+    return FitResult("lateral_tire", tuple(ests), sol.success, sol.status, sol.iterations,
+                     sol.wall_time, resid, n, d.n_segments, (note,), diagnostics=diag)

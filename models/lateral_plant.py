@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from frictionlab.models.brush import brush_combined_slip
+from frictionlab.models.lateral_tire import peak_slip_angle, similarity_combined_slip
 from frictionlab.models.longitudinal import stiffness_from_mu
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.vehicle import (
@@ -123,3 +124,59 @@ def force_measurement_model(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
     yaw = four_wheel_yaw_moment(Fyf, Fyr, fl[0] + rl[0], fr[0] + rr[0], veh.a, veh.b,
                                 veh.track)
     return ca.vertcat(Fyf + Fyr, yaw)
+
+
+# ---- the optional lateral tire (vehicle.lateral_tire): the force-only EKF's own path ------
+# The functions above are the Brush model every estimator shares; the ones below are used
+# only when the vehicle file has a ``lateral_tire`` block, and fall back to the functions
+# above (the same expressions) when it has none.
+
+def _lateral_tire_wheel_forces(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
+                               veh: VehicleParameters):
+    """Per-wheel combined-slip similarity forces ``(fl, fr, rl, rr)``, each ``(Fx, Fy)``, and
+    the axle forces ``(Fyf, Fyr)`` [N], with the front and rear cornering stiffness of
+    ``veh.lateral_tire`` (:func:`~frictionlab.models.lateral_tire.similarity_combined_slip`)
+    and the K(mu) map's slip stiffness, as :func:`_wheel_forces` does for the Brush."""
+    lt = veh.lateral_tire
+    smap = veh.longitudinal.stiffness_map
+    C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
+    alpha_r = rear_slip_angle(alpha_f, r, vx, delta, veh.a, veh.b)
+    C, E = lt.shape_C, lt.curvature_E  # noqa: N806
+    k, fz = wheels.kappa, wheels.Fz
+    fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], lt.C_alpha_front, C, E,
+                                       C_kappa) for i in (0, 1))
+    rl, rr = (similarity_combined_slip(k[i], alpha_r, mu, fz[i], lt.C_alpha_rear, C, E,
+                                       C_kappa) for i in (2, 3))
+    Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
+    Fyr = rl[1] + rr[1]  # noqa: N806
+    return (fl, fr, rl, rr), Fyf, Fyr
+
+
+def force_only_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,
+                     veh: VehicleParameters):
+    """``(f, h)`` of the force-only EKF: Eq. 36 and ``vertcat(Fyf + Fyr [N], M_z [N m])``.
+
+    With ``veh.lateral_tire`` the wheel forces are the similarity tire's (per-axle
+    stiffness, curve shape); without it ``f`` is :func:`lateral_model`'s and ``h``
+    :func:`force_measurement_model`'s, the same expressions.  Arguments as for
+    :func:`lateral_model`.
+    """
+    if veh.lateral_tire is None:
+        f, _ = lateral_model(alpha_f, mu, vx, r, delta, delta_dot, wheels, veh)
+        return f, force_measurement_model(alpha_f, mu, vx, r, delta, wheels, veh)
+    (fl, fr, rl, rr), Fyf, Fyr = _lateral_tire_wheel_forces(  # noqa: N806
+        alpha_f, mu, vx, r, delta, wheels, veh)
+    fx_left, fx_right = fl[0] + rl[0], fr[0] + rr[0]
+    f = front_slip_angle_rate(Fyf, Fyr, vx, r, delta_dot, veh.mass, veh.yaw_inertia,
+                              veh.a, veh.b, Fx_left=fx_left, Fx_right=fx_right, w=veh.track)
+    yaw = four_wheel_yaw_moment(Fyf, Fyr, fx_left, fx_right, veh.a, veh.b, veh.track)
+    return f, ca.vertcat(Fyf + Fyr, yaw)
+
+
+def front_peak_slip_angle(mu, veh: VehicleParameters):
+    """Front slip angle of the lateral tire's force peak at the static front load [rad]:
+    the similarity counterpart of the Brush full-sliding angle (Eq. 23) for the EKF's slide
+    cap (:func:`~frictionlab.models.lateral_tire.peak_slip_angle`; needs
+    ``veh.lateral_tire``)."""
+    lt = veh.lateral_tire
+    return peak_slip_angle(mu, veh.Fz_front, lt.C_alpha_front, lt.shape_C, lt.curvature_E)

@@ -89,6 +89,28 @@ class LongitudinalParameters:
         return 0.5 * self.air_density * self.drag_area * vx * abs(vx)
 
 
+LATERAL_TIRE_FAMILIES = ("similarity",)
+"""Lateral tire families beside the Brush (:mod:`frictionlab.models.lateral_tire`)."""
+
+
+@dataclass(frozen=True)
+class LateralTireParameters:
+    """Optional lateral tire of the force-only EKF: per-axle stiffness and curve shape
+    (:mod:`frictionlab.models.lateral_tire`; the Brush ``tire`` stays for everything else)."""
+
+    family: str = field(metadata={"doc": "lateral tire family: 'similarity' (mu-scaled "
+                                         "Magic-Formula similarity curve)",
+                                  "choices": LATERAL_TIRE_FAMILIES})
+    C_alpha_front: float = _num("N/rad", "cornering stiffness of one front tire",  # noqa: N815
+                                ge=1e3, le=1e7)
+    C_alpha_rear: float = _num("N/rad", "cornering stiffness of one rear tire",  # noqa: N815
+                               ge=1e3, le=1e7)
+    shape_C: float = _num("-", "Magic-Formula shape factor C (peak, then falls to "  # noqa: N815
+                          "sin(C pi/2))", gt=1.0, lt=2.0)
+    curvature_E: float = _num("-", "Magic-Formula curvature factor E", ge=-10.0,  # noqa: N815
+                              lt=1.0)
+
+
 @dataclass(frozen=True)
 class VehicleParameters:
     """A whole vehicle file (pinned keys of ``configs/vehicles/*.yaml``)."""
@@ -105,6 +127,9 @@ class VehicleParameters:
     tire: TireParameters = field(metadata={"doc": "Brush tire (Eq. 4)"})
     steering: SteeringParameters = field(metadata={"doc": "steering system (Eq. 5)"})
     longitudinal: LongitudinalParameters = field(metadata={"doc": "longitudinal (Eqs. 27-33)"})
+    lateral_tire: LateralTireParameters | None = field(default=None, metadata={
+        "doc": "optional: per-axle lateral tire of the force-only EKF (written by identify "
+               "when it fits better than the Brush); absent: the Brush tire everywhere"})
 
     def cross_field_problems(self) -> list[tuple[str, str]]:
         """Checks that involve several fields, as ``(key, message)`` pairs."""

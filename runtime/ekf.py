@@ -72,6 +72,8 @@ from frictionlab.models.integration import rk4
 from frictionlab.models.lateral_plant import (
     WheelInputs,
     force_measurement_model,
+    force_only_model,
+    front_peak_slip_angle,
     lateral_model,
     wheel_loads,
 )
@@ -200,6 +202,13 @@ def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
     P = operating_grid(veh, settings, (settings.min_speed, *speeds), n_alpha, n_mu)  # noqa: N806
     lam_model = float(np.max(np.abs(np.asarray(fn.map(P.shape[1])(*[P[i:i + 1]
                                                                      for i in range(4)])))))
+    if veh.lateral_tire is not None:
+        # the force-only step integrates the lateral tire's Eq. 36 (other axle stiffnesses):
+        # one sub-step count safe for both models
+        f_lt, _ = force_only_model(x, th, vx, r, 0.0, 0.0, WheelInputs((0.0,) * 4, loads), veh)
+        fn_lt = ca.Function("dfdx_lt", [x, th, vx, r], [ca.jacobian(f_lt, x)])
+        lam_model = max(lam_model, float(np.max(np.abs(np.asarray(
+            fn_lt.map(P.shape[1])(*[P[i:i + 1] for i in range(4)]))))))
     wn = 2.0 * math.pi * settings.filter_bandwidth
     lam = max(lam_model, wn)
     if wn >= lam_model:
@@ -262,12 +271,16 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     m_, f_ = clipped_inputs(meas_s, flags_s)
     wheels, _ = wheel_inputs(veh, cfg, m_, f_["has_wheel_speeds"])
     has_dd = f_["has_delta_dot"]
+    # the vehicle's lateral tire (if any) serves the force-only step; it has no aligning
+    # moment, so the Eq. 5 measurement keeps the Brush
+    lat_tire = measurement == "yaw_moment" and veh.lateral_tire is not None
+    plant = force_only_model if lat_tire else lateral_model
 
     def rhs(s):
         xf = s[1:]
         sig = bank.signals(xf, m_, has_dd)
-        f_val, _ = lateral_model(s[0], mu_s, m_["vx"], sig["r"], sig["delta"],
-                                 sig["delta_dot"], wheels, veh)
+        f_val, _ = plant(s[0], mu_s, m_["vx"], sig["r"], sig["delta"], sig["delta_dot"],
+                         wheels, veh)
         return ca.vertcat(f_val, bank.rhs(xf, m_))
 
     s = rk4(rhs, ca.vertcat(a_s, xf_s), dt_s, n_sub)
@@ -278,6 +291,10 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         _, h_s = lateral_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
                                sig_s["delta_dot"], wheels, veh)
         y2 = filtered_aligning_moment(veh.steering, sig_s)
+    elif lat_tire:
+        _, h_s = force_only_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
+                                  sig_s["delta_dot"], wheels, veh)
+        y2 = veh.yaw_inertia * sig_s["r_dot"]
     else:
         h_s = force_measurement_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
                                       wheels, veh)
@@ -336,8 +353,12 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         # error (cornering stiffness, curve shape): updating mu there makes the filter
         # confident of a biased mu. Below the gate only alpha_f is updated; the Joseph form
         # keeps P consistent for this suboptimal gain.
-        theta = brush_theta(mu0, veh.Fz_front, veh.tire.cp, veh.tire.l)
-        excited = ca.fabs(ca.tan(a_pred)) * theta >= ekf.mu_gate
+        if lat_tire:  # the normalised slip of the lateral tire: 1 at its force peak
+            excited = ca.fabs(ca.tan(a_pred)) >= ekf.mu_gate * ca.tan(
+                front_peak_slip_angle(mu0, veh))
+        else:
+            theta = brush_theta(mu0, veh.Fz_front, veh.tire.cp, veh.tire.l)
+            excited = ca.fabs(ca.tan(a_pred)) * theta >= ekf.mu_gate
         K = ca.vertcat(K[0, :], ca.if_else(excited, K[1, :], ca.DM.zeros(1, 2)))  # noqa: N806
     innov = y_k - h_k
     z_upd = ca.vertcat(a_pred, mu0) + ca.mtimes(K, innov)
@@ -353,9 +374,13 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         # alpha_f there, and Eq. 36 with the capped force lets it run away (observed on the
         # real track log when mu_hat is low early in a corner); capping it makes the force
         # deficit show as a mu innovation instead
-        theta1 = brush_theta(clip(mu1, cfg.mu_min, cfg.mu_max), veh.Fz_front, veh.tire.cp,
-                             veh.tire.l)
-        alpha_lim = ca.fmin(1.0, ekf.slide_cap * ca.atan(1.0 / theta1))
+        if lat_tire:  # past the lateral tire's peak the force falls: the same argument
+            alpha_lim = ca.fmin(1.0, ekf.slide_cap * front_peak_slip_angle(
+                clip(mu1, cfg.mu_min, cfg.mu_max), veh))
+        else:
+            theta1 = brush_theta(clip(mu1, cfg.mu_min, cfg.mu_max), veh.Fz_front,
+                                 veh.tire.cp, veh.tire.l)
+            alpha_lim = ca.fmin(1.0, ekf.slide_cap * ca.atan(1.0 / theta1))
     alpha_out = clip(alpha1, -alpha_lim, alpha_lim)
     mu_hat = clip(mu1, cfg.mu_min, cfg.mu_max)
     p_aa = clip(P2[0, 0], ekf.p_min, ekf.p_alpha_max)

@@ -76,7 +76,10 @@ def step_kind(method: str) -> str:
 
 def _plain(obj: Any) -> Any:
     if hasattr(obj, "__dataclass_fields__"):  # not asdict: it deep-copies mapping proxies
-        return {k: _plain(getattr(obj, k)) for k in obj.__dataclass_fields__}
+        # an optional block left out (None) hashes as before the block existed, so adding
+        # one to the schema does not invalidate every build
+        return {k: _plain(v) for k in obj.__dataclass_fields__
+                if (v := getattr(obj, k)) is not None}
     if isinstance(obj, dict) or hasattr(obj, "items"):
         return {str(k): _plain(v) for k, v in dict(obj).items()}
     if isinstance(obj, (list, tuple)):

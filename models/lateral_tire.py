@@ -1,0 +1,147 @@
+"""A lateral tire family beside the Brush: the mu-scaled Magic-Formula similarity curve.
+
+The Brush curve of Eq. 4 has one shape: for a given cornering stiffness ``C_alpha`` and
+``mu Fz`` it saturates fully at ``tan(alpha_sl) = 3 mu Fz / C_alpha`` (Eq. 23) and is flat
+beyond.  Measured tires peak earlier and fall off after the peak.  This family keeps the
+Brush's two physical scalings -- slope ``C_alpha`` at zero slip, peak ``mu Fz`` -- and adds
+a shape factor ``C`` and a curvature factor ``E`` (Pacejka's similarity method,
+*Tire and Vehicle Dynamics*, Sec. 4.3.2)::
+
+    u = C_alpha tan(alpha) / (mu Fz)                    (normalised slip, [-])
+    g(u) = sin(C atan(b u - E (b u - atan(b u)))),  b = 1 / C
+    Fy = -mu Fz g(u)                                    (ISO sign, as the Brush)
+
+so that ``B C D = C_alpha`` with ``D = mu Fz`` and ``B = C_alpha / (C mu Fz)``: ``g(0) = 0``,
+``g'(0) = 1``, ``max g = 1`` at :func:`peak_normalised_slip` (for ``1 < C < 2``,
+``E < 1``), ``g(inf) = sin(C pi / 2)``.  Like the Brush, the slope does not depend on mu and
+the slip at the peak is proportional to ``mu Fz / C_alpha``.
+
+Combined slip is the similarity reduction of Eq. 34: with ``sigma_x = kappa/(1+kappa)``,
+``sigma_y = tan(alpha)/(1+kappa)`` and the normalised slips ``u_x = C_kappa sigma_x /
+(mu Fz)``, ``u_y = C_alpha sigma_y / (mu Fz)``, the force ``F = mu Fz g(|u|)`` acts along
+the normalised slip: ``Fx = F u_x / |u|``, ``Fy = -F u_y / |u|`` (a friction circle in the
+normalised slips, exactly what :func:`~frictionlab.models.brush.brush_combined_slip` does
+with its ``theta`` scaling).  At ``kappa = 0`` it is the pure-slip curve.
+
+There is no aligning moment: the family has no pneumatic-trail model, so only the
+force-only EKF (``--method force``) uses it; the aligning-moment estimators keep the Brush.
+
+All functions take numbers or CasADi expressions for the slips, mu and loads; the shape
+factors ``C`` and ``E`` are numbers of the vehicle file (baked into generated code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+from scipy.optimize import brentq
+
+from frictionlab.models.casadi_ops import safe_tan
+
+LOAD_FLOOR = 1e-3
+"""Smallest ``mu Fz`` [N] used as a divisor in the normalised slip."""
+
+SLIP_NORM_FLOOR = 1e-20
+"""Floor of the squared normalised slip norm [-], keeps d sqrt / d u finite at zero slip."""
+
+
+def similarity_shape(u, C, E):  # noqa: N803 - Pacejka's symbols
+    """Normalised force ``g(u) = sin(C atan(b u - E (b u - atan(b u))))``, ``b = 1/C`` [-].
+
+    Parameters
+    ----------
+    u : normalised slip ``C_alpha tan(alpha) / (mu Fz)`` [-]
+    C : shape factor [-], ``1 < C < 2``
+    E : curvature factor [-], ``E < 1``
+
+    Returns
+    -------
+    g : ``F / (mu Fz)`` [-]; ``g(0) = 0``, ``g'(0) = 1``, ``max g = 1``, odd in ``u``.
+    """
+    bu = u / C
+    return ca.sin(C * ca.atan(bu - E * (bu - ca.atan(bu))))
+
+
+def peak_normalised_slip(C: float, E: float) -> float:  # noqa: N803
+    """Normalised slip ``u*`` [-] at which :func:`similarity_shape` reaches 1.
+
+    ``C atan(x) = pi/2`` with ``x = (1 - E) b u + E atan(b u)``, increasing in ``u`` for
+    ``E < 1``; solved by bracketing (the shape factors are numbers of the vehicle file).
+
+    Raises
+    ------
+    ValueError
+        If ``C`` is not in (1, 2) or ``E >= 1`` (no finite peak).
+    """
+    if not 1.0 < C < 2.0 or not E < 1.0:
+        raise ValueError(f"similarity curve needs 1 < C < 2 and E < 1, got C={C}, E={E}")
+    target = math.tan(math.pi / (2.0 * C))
+
+    def gap(u: float) -> float:
+        bu = u / C
+        return (1.0 - E) * bu + E * math.atan(bu) - target
+
+    hi = 1.0
+    while gap(hi) < 0.0:
+        hi *= 2.0
+    return float(brentq(gap, 0.0, hi, xtol=1e-14, rtol=1e-14))
+
+
+def peak_slip_angle(mu, Fz, C_alpha, C: float, E: float):  # noqa: N803
+    """Pure-slip angle of the force peak ``atan(u* mu Fz / C_alpha)`` [rad].
+
+    The similarity curve's counterpart of the Brush full-sliding angle (Eq. 23): beyond it
+    the force falls, so the measured force no longer fixes the slip angle.
+
+    Parameters
+    ----------
+    mu : friction coefficient [-]
+    Fz : normal load of one tire [N]
+    C_alpha : cornering stiffness of one tire [N/rad]
+    C, E : shape and curvature factors [-]
+    """
+    return ca.atan(peak_normalised_slip(C, E) * ca.fmax(mu * Fz, LOAD_FLOOR) / C_alpha)
+
+
+def similarity_lateral_force(alpha, mu, Fz, C_alpha, C, E):  # noqa: N803
+    """Pure-slip lateral force of one tire ``Fy = -mu Fz g(C_alpha tan(alpha) / (mu Fz))``
+    [N] (ISO sign: opposite to ``alpha``).
+
+    Parameters
+    ----------
+    alpha : slip angle [rad], ``|alpha| < pi/2``
+    mu : friction coefficient [-]
+    Fz : normal load [N]
+    C_alpha : cornering stiffness of one tire, ``-dFy/dalpha`` at zero slip [N/rad]
+    C, E : shape and curvature factors [-]
+    """
+    d = ca.fmax(mu * Fz, LOAD_FLOOR)
+    return -mu * Fz * similarity_shape(C_alpha * safe_tan(alpha) / d, C, E)
+
+
+def similarity_combined_slip(kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa):  # noqa: N803
+    """Combined-slip similarity tire: ``(Fx, Fy)`` of one tire [N, N].
+
+    The force ``mu Fz g(|u|)`` along the normalised slip ``u = (u_x, u_y)`` (module notes);
+    at ``kappa = 0`` it equals :func:`similarity_lateral_force`, at ``alpha = 0`` it is the
+    same similarity curve in ``kappa`` with slope ``C_kappa``.  ``F / |u|`` is finite at zero
+    slip (``g(u)/u -> 1``): the norm carries a floor instead of a division by zero.
+
+    Parameters
+    ----------
+    kappa : longitudinal slip [-], ``> -1`` (driving positive)
+    alpha : slip angle [rad]
+    mu : friction coefficient [-]
+    Fz : normal load [N]
+    C_alpha : cornering stiffness of one tire [N/rad]
+    C, E : shape and curvature factors [-]
+    C_kappa : longitudinal slip stiffness of one tire [N] (the K(mu) map's value)
+    """
+    one_plus_kappa = ca.fmax(1.0 + kappa, 1e-3)
+    d = ca.fmax(mu * Fz, LOAD_FLOOR)
+    ux = C_kappa * kappa / one_plus_kappa / d
+    uy = C_alpha * safe_tan(alpha) / one_plus_kappa / d
+    u = ca.sqrt(ca.fmax(ux**2 + uy**2, SLIP_NORM_FLOOR))
+    force_per_u = mu * Fz * similarity_shape(u, C, E) / u
+    return force_per_u * ux, -force_per_u * uy
