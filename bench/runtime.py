@@ -5,7 +5,9 @@ the C batch path (one ctypes call), per-sample ctypes calls (``NativeEstimator.s
 the thin layer, and ``Estimator.step``, the public call that also copies its output),
 the ``casadi`` backend (``mapaccum`` in chunks, and one ``casadi.Function`` call per
 sample), and a plain C program looping over the same generated step (the practical
-limit), all in one run so that ratios are meaningful on a noisy machine.  The EKF's C
+limit), all in one run so that ratios are meaningful on a noisy machine; the C batch and
+the plain C loop alternate in each of ``--repeat`` rounds (``rounds``: each round's times
+and ratio; the headline figures are the best of the rounds).  The EKF's C
 build goes through the same runner: its C batch, per-sample call and ``casadi``
 ``mapaccum`` are under ``ekf``.  Also: codegen + compile time of a fresh build and the
 reuse time of a second one, and ``cli_single_log``: the wall time of the whole command
@@ -113,6 +115,29 @@ def cli_single_log(log, n: int, gains: str, tmp: Path, repeat: int) -> dict:
             "version_le_0.3_s": version <= 0.3}
 
 
+def _plain_c_loop(build: Path, meas: np.ndarray, flags: np.ndarray, dt: np.ndarray,
+                  tmp: Path):
+    """A timer of the build's C batch loop in a plain C program (no Python, no ctypes),
+    compiled from the build's sources with the library's own optimisation flags; returns
+    a function giving the seconds of one pass over the samples."""
+    data = tmp / "data.bin"
+    with open(data, "wb") as fh:
+        meas.tofile(fh)
+        flags.tofile(fh)
+        dt.tofile(fh)
+    src = tmp / "timer.c"
+    src.write_text(C_TIMER)
+    exe = tmp / "timer"
+    cflags = [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
+    subprocess.run([find_compiler(), *cflags, "-I", str(build), str(src),
+                    str(build / "frictionlab_estimator_step.c"),
+                    str(build / "frictionlab_estimator_batch.c"), "-lm", "-o", str(exe)],
+                   check=True)
+    cmd = [str(exe), str(data), str(len(dt))]
+    return lambda: float(subprocess.run(cmd, capture_output=True, text=True,
+                                        check=True).stdout.split()[0])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=360_000)
@@ -145,13 +170,20 @@ def main() -> None:
         result["reuse_check_s"] = time.perf_counter() - t0
         result["rk4_substeps"] = info.manifest["substeps"]["n_sub"]
         result["cli_single_log"] = cli_single_log(log, n, args.gains, tmp, args.repeat)
+        plain_c = _plain_c_loop(info.folder, meas, flags, dt, tmp)
 
         with Estimator(veh, gains, settings, "c", build_dir=tmp / "build") as est:
             def batch():
                 est.reset()
                 est.run_arrays(meas, flags, dt)
 
-            t_batch = _best(batch, args.repeat)
+            # the batch and the plain C loop alternate, so that both see the same load of
+            # a shared machine: their ratio is taken within a round
+            rounds = []
+            for _ in range(args.repeat):
+                rounds.append((_best(batch, 1), plain_c()))
+            t_batch = min(r[0] for r in rounds)
+            t_c = min(r[1] for r in rounds)
             m = min(n, 100_000)
             est.reset()
             nat, mem = est._native, est._mem  # the thin ctypes layer itself
@@ -208,24 +240,6 @@ def main() -> None:
 
         t_call = _best(per_call, 1) / m_call * n
 
-        data = tmp / "data.bin"
-        with open(data, "wb") as fh:
-            meas.tofile(fh)
-            flags.tofile(fh)
-            dt.tofile(fh)
-        src = tmp / "timer.c"
-        src.write_text(C_TIMER)
-        exe = tmp / "timer"
-        b = info.folder
-        # the library's own optimisation flags, so that the ratio compares like with like
-        flags = [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
-        subprocess.run([find_compiler(), *flags, "-I", str(b), str(src),
-                        str(b / "frictionlab_estimator_step.c"),
-                        str(b / "frictionlab_estimator_batch.c"), "-lm", "-o", str(exe)],
-                       check=True)
-        t_c = min(float(subprocess.run([str(exe), str(data), str(n)], capture_output=True,
-                                       text=True, check=True).stdout.split()[0])
-                  for _ in range(args.repeat))
 
     def timing(t: float) -> dict:
         return {"seconds": t, "samples_per_s": n / t, "us_per_step": 1e6 * t / n}
@@ -235,6 +249,10 @@ def main() -> None:
                    ("casadi_function_per_step", t_call), ("plain_c_loop", t_c)):
         result[key] = timing(t)
     result["ratio_batch_over_plain_c"] = t_batch / t_c
+    result["rounds"] = {
+        "c_batch_us_per_step": [1e6 * r[0] / n for r in rounds],
+        "plain_c_loop_us_per_step": [1e6 * r[1] / n for r in rounds],
+        "ratio_batch_over_plain_c": [r[0] / r[1] for r in rounds]}
     result["ekf"] = {"rk4_substeps": ekf_substeps, "codegen_and_compile_s": ekf_build_s,
                      "c_batch": timing(t_ekf_batch), "ctypes_per_step": timing(t_ekf_step),
                      "casadi_mapaccum": timing(t_ekf_cas)}

@@ -1,13 +1,21 @@
 """Where the time of one estimator step goes (prints JSON).
 
-Each piece of the integrated step is generated as C on its own, compiled with the
-build's flags and timed in a C loop of ``--calls`` evaluations at a representative
-operating point (inputs taken from the ``daily_driving`` scenario): the whole step, the
-glitch gate, the lateral plant of Eq. 36 (evaluated four times per sample by RK4), the
-Eq. 16 gain (Jacobians of the plant, evaluated once per sample), and the step without
-the gate.  CasADi's instruction count of each piece is reported beside its time; "rest"
-is what the named pieces do not explain (filters, aligning-moment sensor, window
-maximum, both RLS, switching).
+The integrated step is a switch: ``decide`` (the glitch gate and the mode decision)
+picks one of the SX branches of :data:`~frictionlab.runtime.estimator.BRANCHES`, which
+evaluates what its mode needs (:func:`~frictionlab.runtime.estimator.build_step`).  This
+bench generates C for the whole step and for each part on its own, compiles it with the
+build's flags and times it:
+
+* ``logs``: the whole step over a scenario log in a C loop (the batch path without
+  ctypes), per sample, with the share of samples each branch served (``daily_driving``
+  never uses the lateral observer; ``lateral_excitation`` does);
+* ``pieces``: each part in a C loop of ``--calls`` evaluations at a sample of the log that
+  its branch served (``decide``, the gate alone, each branch), and the two pieces of the
+  lateral branch that dominated the step before it was split: the lateral plant of Eq. 36
+  (evaluated four times per sample by RK4) and the Eq. 16 gain (its Jacobians, once per
+  sample).  CasADi's instruction count of each part is reported beside its time;
+* ``shares``: per log, the time of ``decide`` and of each branch weighted by how often the
+  branch ran, as fractions of the measured step.
 
 Usage: ``python bench/step_profile.py [--gains NAME] [--calls N]``
 """
@@ -18,7 +26,6 @@ import argparse
 import json
 import subprocess
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -28,11 +35,13 @@ from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.models.lateral_plant import WheelInputs, lateral_model, wheel_loads
 from frictionlab.models.observer_gain import observer_gain_matrix
+from frictionlab.runtime.api import measurement_matrix, method_flags
 from frictionlab.runtime.codegen import CFLAGS, find_compiler
-from frictionlab.runtime.estimator import build_step
+from frictionlab.runtime.estimator import BRANCHES, build_step
 from frictionlab.runtime.gate import gate_memory_names, glitch_gate
 from frictionlab.runtime.layout import MEAS_NAMES
 from frictionlab.runtime.stability import choose_substeps
+from frictionlab.simulator.api import load_simulator_settings, simulate
 
 HARNESS = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -69,27 +78,111 @@ int main(int argc, char** argv) {
 }
 """
 
+LOG_LOOP = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "piece.h"
+#define N_MEM N_MEM_SIZE
+int main(int argc, char** argv) {
+  long long n = atoll(argv[1]), k;
+  FILE* f = fopen(argv[2], "rb");
+  double* mem0 = malloc(sizeof(double) * N_MEM);
+  double* meas = malloc(sizeof(double) * n * 13);
+  double* flags = malloc(sizeof(double) * n * 8);
+  double* dt = malloc(sizeof(double) * n);
+  double* out = malloc(sizeof(double) * n * 7);
+  double buf[2][N_MEM];
+  const casadi_real* arg[piece_SZ_ARG + 1];
+  casadi_real* res[piece_SZ_RES + 1];
+  casadi_int iw[piece_SZ_IW + 1];
+  casadi_real w[piece_SZ_W + 1];
+  struct timespec a, b;
+  int i, cur = 0;
+  size_t got = fread(mem0, 8, N_MEM, f) + fread(meas, 8, n * 13, f) + fread(flags, 8, n * 8, f)
+               + fread(dt, 8, n, f);
+  (void)argc; (void)got;
+  for (i = 0; i < N_MEM; ++i) buf[0][i] = mem0[i];
+  clock_gettime(CLOCK_MONOTONIC, &a);
+  for (k = 0; k < n; ++k) {
+    arg[0] = buf[cur]; arg[1] = meas + k * 13; arg[2] = flags + k * 8; arg[3] = dt + k;
+    res[0] = buf[1 - cur]; res[1] = out + k * 7;
+    if (piece(arg, res, iw, w, 0)) return 1;
+    cur = 1 - cur;
+  }
+  clock_gettime(CLOCK_MONOTONIC, &b);
+  printf("%.9f %.9g\n", (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec), out[(n - 1) * 7]);
+  return 0;
+}
+"""
 
-def _time_c(fn: ca.Function, inputs: list[np.ndarray], calls: int, folder: Path) -> float:
-    """Seconds per evaluation of ``fn`` as generated C (best of three loops)."""
-    named = ca.Function("piece", fn.sx_in(), fn.call(fn.sx_in()))
+
+def _generate(fn: ca.Function, folder: Path) -> ca.Function:
+    """Write ``fn`` as ``piece.c/.h`` into ``folder`` (an MX step keeps its calls)."""
+    args = fn.mx_in() if fn.is_a("MXFunction") else fn.sx_in()
+    named = ca.Function("piece", args, fn.call(args, True, False))
     cg = ca.CodeGenerator("piece", {"with_header": True, "casadi_int": "long long int"})
     cg.add(named)
     cg.generate(str(folder) + "/")
-    sizes_in = ", ".join(str(named.nnz_in(i)) for i in range(named.n_in()))
-    sizes_out = ", ".join(str(named.nnz_out(i)) for i in range(named.n_out()))
-    (folder / "harness.c").write_text(HARNESS.replace("N_IN_SIZES", sizes_in)
-                                      .replace("N_OUT_SIZES", sizes_out))
+    return named
+
+
+def _compile(folder: Path, main_c: str) -> Path:
+    (folder / "main.c").write_text(main_c)
     exe = folder / "piece"
     cflags = [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
     subprocess.run([find_compiler(), *cflags, "-o", str(exe), str(folder / "piece.c"),
-                    str(folder / "harness.c"), "-lm"], check=True)
+                    str(folder / "main.c"), "-lm"], check=True)
+    return exe
+
+
+def _time_c(fn: ca.Function, inputs: list[np.ndarray], calls: int, folder: Path) -> float:
+    """Seconds per evaluation of ``fn`` as generated C at fixed inputs (best of three)."""
+    named = _generate(fn, folder)
+    sizes_in = ", ".join(str(named.nnz_in(i)) for i in range(named.n_in()))
+    sizes_out = ", ".join(str(named.nnz_out(i)) for i in range(named.n_out()))
+    exe = _compile(folder, HARNESS.replace("N_IN_SIZES", sizes_in)
+                   .replace("N_OUT_SIZES", sizes_out))
     flat = np.concatenate([np.asarray(x, dtype=float).ravel() for x in inputs])
     (folder / "in.bin").write_bytes(flat.tobytes())
     best = min(float(subprocess.run([str(exe), str(calls), str(folder / "in.bin")],
                                     capture_output=True, text=True, check=True).stdout)
                for _ in range(3))
     return best / calls
+
+
+def _time_log(fn: ca.Function, mem0: np.ndarray, meas: np.ndarray, flags: np.ndarray,
+              dt: np.ndarray, folder: Path, repeat: int = 3) -> float:
+    """Seconds per sample of the step ``fn`` run over a log in a C loop (best of
+    ``repeat``)."""
+    _generate(fn, folder)
+    exe = _compile(folder, LOG_LOOP.replace("N_MEM_SIZE", str(len(mem0))))
+    data = folder / "log.bin"
+    with open(data, "wb") as fh:
+        for a in (mem0, meas, flags, dt):
+            np.ascontiguousarray(a, dtype=float).tofile(fh)
+    best = min(float(subprocess.run([str(exe), str(len(dt)), str(data)], capture_output=True,
+                                    text=True, check=True).stdout.split()[0])
+               for _ in range(repeat))
+    return best / len(dt)
+
+
+def _scenario(veh, name: str):
+    """``(meas, flags, dt)`` of a simulated scenario, method ``integrated``."""
+    log = simulate(veh, name, load_simulator_settings()).log
+    meas, has_w, has_dd = measurement_matrix(log)
+    flags = np.tile(method_flags("integrated", has_w, has_dd), (len(meas), 1))
+    return meas, flags, np.full(len(meas), 0.01)
+
+
+def _trace(step, meas, flags, dt):
+    """Memory before each sample and the branch that served it (CasADi)."""
+    n = len(dt)
+    mem = np.asarray(step.function.mapaccum(n)(step.initial_memory, meas.T, flags.T, dt)[0])
+    before = np.column_stack([step.initial_memory, mem[:, :-1]])
+    index, context = step.parts["decide"].map(n)(before, meas.T, flags.T, dt)
+    return before.T, np.asarray(index).ravel().astype(int), np.asarray(context).T
 
 
 def main() -> None:
@@ -101,20 +194,6 @@ def main() -> None:
     cfg = load_estimator_settings(None)
     n_sub = choose_substeps(veh, gains, cfg).n_sub
     step = build_step(veh, gains, cfg, n_sub)
-    plain = build_step(veh, gains, replace(cfg, glitch_gate=False), n_sub)
-
-    # a representative sample: 20 m/s in a gentle left turn, memory after a few steps
-    meas = np.zeros(len(MEAS_NAMES))
-    vals = {"vx": 20.0, "ay": 2.0, "r": 0.1, "delta": 0.03, "tau_s": 10.0, "tau_m": 20.0}
-    for name, v in vals.items():
-        meas[MEAS_NAMES.index(name)] = v
-    for wname in ("omega_fl", "omega_fr", "omega_rl", "omega_rr"):
-        meas[MEAS_NAMES.index(wname)] = 20.0 / veh.wheel_radius
-    flags = np.array([1, 1, 1, 1, 1, 0, 0, 0], dtype=float)
-    mem = step.initial_memory.copy()
-    for _ in range(50):
-        mem, _out = step.function(mem, meas, flags, 0.01)
-        mem = np.asarray(mem).ravel()
 
     sx = [ca.SX.sym(n) for n in ("x", "th", "vx", "r", "d", "dd", "ax", "ay")]
     kap = [ca.SX.sym(f"kappa_{i}") for i in range(4)]
@@ -134,33 +213,56 @@ def main() -> None:
                        list(glitch_gate(g_m, g_held, g_count, g_scale, g_samples, g_dt, 0.0,
                                         cfg)), {"cse": True})
     n_gate = len(gate_memory_names())
-    gate_mem = mem[-n_gate:]
-    gate_in = [meas, gate_mem[:n_m], gate_mem[n_m:2 * n_m], gate_mem[2 * n_m:3 * n_m],
-               gate_mem[-1:], [0.01]]
 
+    result: dict = {"gains": args.gains, "rk4_substeps": n_sub, "calls": args.calls,
+                    "branches": list(BRANCHES), "logs": {}, "pieces": {}, "shares": {}}
+    samples: dict[str, tuple] = {}  # a served sample of each branch
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        pieces = {}
-        for name, fn, inputs in (
-                ("step", step.function, [mem, meas, flags, [0.01]]),
-                ("step_without_gate", plain.function, [plain.initial_memory, meas, flags,
-                                                       [0.01]]),
-                ("gate", gate, gate_in),
-                ("lateral_plant", plant, [[v] for v in plant_in]),
-                ("gain_eq16", gain, [[v] for v in plant_in])):
+        for scenario in ("daily_driving", "lateral_excitation"):
+            meas, flags, dt = _scenario(veh, scenario)
+            before, index, context = _trace(step, meas, flags, dt)
+            d = root / f"log_{scenario}"
+            d.mkdir()
+            us = 1e6 * _time_log(step.function, step.initial_memory, meas, flags, dt, d)
+            share = {b: float(np.mean(index == i)) for i, b in enumerate(BRANCHES)}
+            result["logs"][scenario] = {"samples": len(dt), "us_per_sample": us,
+                                        "branch_share": share}
+            for i, b in enumerate(BRANCHES):
+                hits = np.flatnonzero(index == i)
+                if b not in samples and len(hits):
+                    k = hits[len(hits) // 2]
+                    samples[b] = (before[k], meas[k], flags[k], dt[k:k + 1], context[k])
+        mem, meas1, flags1, dt1, _ctx = samples.get("other", samples["general"])
+        gate_mem = mem[-n_gate:]
+        timed = [("step", step.function, [mem, meas1, flags1, dt1]),
+                 ("decide", step.parts["decide"], [mem, meas1, flags1, dt1]),
+                 ("gate", gate, [meas1, gate_mem[:n_m], gate_mem[n_m:2 * n_m],
+                                 gate_mem[2 * n_m:3 * n_m], gate_mem[-1:], dt1]),
+                 ("lateral_plant", plant, [[v] for v in plant_in]),
+                 ("gain_eq16", gain, [[v] for v in plant_in])]
+        for b, (mem, _meas, flags1, dt1, ctx) in samples.items():
+            timed.append((f"branch_{b}", step.parts[b], [mem, flags1, dt1, ctx]))
+        for name, fn, inputs in timed:
             d = root / name
             d.mkdir()
-            pieces[name] = {"us": 1e6 * _time_c(fn, inputs, args.calls, d),
-                            "instructions": int(fn.n_instructions())}
-    rk4_plant = 4 * n_sub * pieces["lateral_plant"]["us"]
-    named = pieces["gate"]["us"] + rk4_plant + pieces["gain_eq16"]["us"]
-    result = {"gains": args.gains, "rk4_substeps": n_sub, "calls": args.calls,
-              "pieces": pieces,
-              "shares_of_step": {
-                  "gate": pieces["gate"]["us"] / pieces["step"]["us"],
-                  "rk4_plant_evaluations": rk4_plant / pieces["step"]["us"],
-                  "gain_eq16": pieces["gain_eq16"]["us"] / pieces["step"]["us"],
-                  "rest": max(0.0, 1.0 - named / pieces["step"]["us"])}}
+            result["pieces"][name] = {"us": 1e6 * _time_c(fn, inputs, args.calls, d),
+                                      "instructions": int(fn.n_instructions())}
+    pieces = result["pieces"]
+    for scenario, rec in result["logs"].items():
+        served = {b: s * pieces[f"branch_{b}"]["us"] for b, s in rec["branch_share"].items()
+                  if s > 0 and f"branch_{b}" in pieces}
+        total = rec["us_per_sample"]
+        result["shares"][scenario] = {
+            "decide": pieces["decide"]["us"] / total,
+            "of_which_gate": pieces["gate"]["us"] / total,
+            **{f"branch_{b}": t / total for b, t in served.items()},
+            "rest": max(0.0, 1.0 - (pieces["decide"]["us"] + sum(served.values())) / total)}
+    lateral = pieces.get("branch_lateral")
+    if lateral:
+        result["shares"]["within_branch_lateral"] = {
+            "rk4_plant_evaluations": 4 * n_sub * pieces["lateral_plant"]["us"] / lateral["us"],
+            "gain_eq16": pieces["gain_eq16"]["us"] / lateral["us"]}
     print(json.dumps(result, indent=2))
 
 

@@ -72,7 +72,12 @@ in it is guarded, so no NaN or infinity arises inside (the C API requires finite
 inputs); the flag lets the compiler turn CasADi's 250 ``fmin``/``fmax`` calls into the
 processor's min/max instructions instead of NaN-aware libm calls (0.75 -> 0.48 us per
 step, ``bench/step_profile.py``).  Outputs equal the CasADi backend's within 1e-9
-(tested)."""
+(tested; in fact bit for bit on the packaged configs).  Measured and not added:
+``-fno-math-errno``, ``-fno-trapping-math``, ``-fno-signed-zeros`` (no gain beyond the
+noise, and every flag enters the build key); ``-ffast-math`` (about 9 % faster, but its
+reassociation makes C differ from CasADi, by 5e-15 relative on ``daily_driving``); no
+``-march``/``-mtune``: a build is keyed by platform, not by processor, and must run on
+any machine of its platform (docs/deploy.md, "Speed of the step")."""
 CASADI_INT = "long long int"
 CASADI_REAL = "double"
 
@@ -280,7 +285,11 @@ def generate(inputs: StepInputs, folder: Path, prefix: str = PREFIX,
     elif step.kind != inputs.kind:
         raise ValueError(f"a {step.kind} step for {inputs.kind} inputs")
     fn = step.function
-    named = ca.Function(f"{prefix}_step", fn.sx_in(), fn.call(fn.sx_in()),
+    # the step under the library's name; an MX step (the integrated one: a switch over
+    # SX branches) keeps its calls, which evaluating it on SX would inline into one
+    # expression that computes every branch
+    args = fn.mx_in() if fn.is_a("MXFunction") else fn.sx_in()
+    named = ca.Function(f"{prefix}_step", args, fn.call(args, True, False),
                         fn.name_in(), fn.name_out())
     cg = ca.CodeGenerator(f"{prefix}_step", {"with_header": True, "casadi_int": CASADI_INT,
                                              "casadi_real": CASADI_REAL})

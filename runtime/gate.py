@@ -133,12 +133,45 @@ def with_glitch_gate(step: ca.Function, first_index: int,
         place in :data:`~frictionlab.runtime.layout.OUT_NAMES`.
     """
     n_mem = step.size1_in(0)
-    n_meas = len(MEAS_NAMES)
-    n_gate = len(gate_memory_names())
-    mem = ca.SX.sym("mem", n_mem + n_gate)
-    meas = ca.SX.sym("meas", n_meas)
+    mem = ca.SX.sym("mem", n_mem + len(gate_memory_names()))
+    meas = ca.SX.sym("meas", len(MEAS_NAMES))
     flags = ca.SX.sym("flags", len(FLAG_NAMES))
     dt = ca.SX.sym("dt")
+    core, clean, gate_next, mask = gated_inputs(mem, meas, flags, dt, n_mem, first_index,
+                                                settings)
+    core_next, out = step(core, clean, flags, dt)
+    return ca.Function(step.name(), [mem, meas, flags, dt],
+                       [ca.vertcat(core_next, gate_next), with_gate_output(out, mask)],
+                       step.name_in(), step.name_out(), {"cse": True})
+
+
+def gated_inputs(mem, meas, flags, dt, n_mem: int, first_index: int,
+                 settings: EstimatorSettings):
+    """The gate in front of a step, symbolically: what the step sees and what it keeps.
+
+    Parameters
+    ----------
+    mem : SX (n_mem + gate memory,)
+        The gated step's memory: the step's own ``n_mem`` entries, then
+        :func:`gate_memory_names`.
+    meas, flags, dt : SX
+        The step's inputs (:mod:`frictionlab.runtime.layout`; ``dt`` [s]).
+    n_mem : size of the step's own memory
+    first_index : index in the step's memory of its ``initialized`` entry
+    settings : estimator settings (``glitch_gate: false`` accepts everything)
+
+    Returns
+    -------
+    core : SX (n_mem,)
+        The step's own memory.
+    clean : SX (n_meas,)
+        Measurements after the gate (clipped, rejected values replaced).
+    gate_next : SX (gate memory,)
+        The gate's memory after the sample.
+    mask : SX
+        Bit mask of the rejected channels.
+    """
+    n_meas = len(MEAS_NAMES)
     core = mem[:n_mem]
     held = mem[n_mem:n_mem + n_meas]
     count = mem[n_mem + n_meas:n_mem + 2 * n_meas]
@@ -150,13 +183,15 @@ def with_glitch_gate(step: ca.Function, first_index: int,
     dt_c = clip(dt, 1e-5, 1.0)
     clean, held_n, count_n, scale_n, samples_n, mask = glitch_gate(
         meas, held, count, scale, samples, dt_c, first, settings)
-    core_next, out = step(core, clean, flags, dt)
-    at = OUT_NAMES.index(GATE_OUTPUT)  # the mask takes its place in the output layout
-    return ca.Function(step.name(), [mem, meas, flags, dt],
-                       [ca.vertcat(core_next, held_n, count_n, scale_n, samples_n),
-                        ca.vertcat(out[:at], mask, out[at:])],
-                       step.name_in(), step.name_out(), {"cse": True})
+    return core, clean, ca.vertcat(held_n, count_n, scale_n, samples_n), mask
 
 
-__all__ = ["GATE_OUTPUT", "gate_memory_names", "glitch_gate", "rejected_channels",
-           "with_glitch_gate"]
+def with_gate_output(out, mask):
+    """A step's output vector with the gate's ``rejected`` mask inserted at its place in
+    :data:`~frictionlab.runtime.layout.OUT_NAMES`."""
+    at = OUT_NAMES.index(GATE_OUTPUT)
+    return ca.vertcat(out[:at], mask, out[at:])
+
+
+__all__ = ["GATE_OUTPUT", "gate_memory_names", "gated_inputs", "glitch_gate", "rejected_channels",
+           "with_gate_output", "with_glitch_gate"]
