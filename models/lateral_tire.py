@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 
 import casadi as ca
-from scipy.optimize import brentq
 
 from frictionlab.models.casadi_ops import safe_tan
 
@@ -85,6 +84,8 @@ def peak_normalised_slip(C: float, E: float) -> float:  # noqa: N803
     hi = 1.0
     while gap(hi) < 0.0:
         hi *= 2.0
+    from scipy.optimize import brentq  # scipy is slow to import: only where a root is needed
+
     return float(brentq(gap, 0.0, hi, xtol=1e-14, rtol=1e-14))
 
 
