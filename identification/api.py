@@ -30,6 +30,7 @@ from frictionlab.identification.steering import (
 from frictionlab.identification.tire import (
     LATERAL_TIRE_SHAPE,
     fit_lateral_tire,
+    fit_lateral_trail,
     fit_tire,
     tire_data,
 )
@@ -257,11 +258,23 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
             params += list(lt_fit.estimates)
             notes += list(lt_fit.notes)
             if lt_fit.diagnostics["family"]["chosen"] == "similarity":
+                # its trail (the aligning-moment EKF's tau_a) only from a log with the
+                # moment, and only when it beats the Brush's moment by the same margin
+                trail = {}
+                tr_fit = fit_lateral_trail(d, veh, settings, tire_fit, lt_fit, verbose)
+                if tr_fit is not None:
+                    fits.append(tr_fit)
+                    params += list(tr_fit.estimates)
+                    notes += list(tr_fit.notes)
+                    if tr_fit.diagnostics["trail"]["written"]:
+                        trail = {k: tr_fit.estimate(f"lateral_tire.{k}").value
+                                 for k in ("trail_front", "trail_shape_C")}
                 veh = replace(veh, lateral_tire=LateralTireParameters(
                     family="similarity",
                     C_alpha_front=lt_fit.estimate("lateral_tire.C_alpha_front").value,
                     C_alpha_rear=lt_fit.estimate("lateral_tire.C_alpha_rear").value,
-                    shape_C=LATERAL_TIRE_SHAPE[0], curvature_E=LATERAL_TIRE_SHAPE[1]))
+                    shape_C=LATERAL_TIRE_SHAPE[0], curvature_E=LATERAL_TIRE_SHAPE[1],
+                    **trail))
             else:
                 veh = replace(veh, lateral_tire=None)
 

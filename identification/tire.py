@@ -42,7 +42,7 @@ from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.utilisation import PeakUtilisation, fit_data_utilisation
 from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
-from frictionlab.models.lateral_tire import similarity_combined_slip
+from frictionlab.models.lateral_tire import similarity_combined_moment, similarity_combined_slip
 from frictionlab.models.longitudinal import (
     SIMILARITY_CURVATURE,
     SIMILARITY_SHAPE,
@@ -665,4 +665,117 @@ def fit_lateral_tire(d: TireData, veh: VehicleParameters, settings: Identificati
                        else "brush"}}
     log.info("lateral tire fit: %s", note)
     return FitResult("lateral_tire", tuple(ests), sol.success, sol.status, sol.iterations,
+                     sol.wall_time, resid, n, d.n_segments, (note,), diagnostics=diag)
+
+
+TRAIL_SHAPE_RANGE = (1.05, 1.95)
+"""IPOPT bounds of the trail shape factor ``Ct`` [-] inside its domain (1, 2)."""
+
+TRAIL_SHAPE_MAX_CI = 0.5
+"""Widest 95 % interval of a fitted ``Ct`` [-] (half its domain) for the trail to count as
+determined by the data; a wider one, or ``Ct`` at a bound, writes no trail."""
+
+
+def lateral_trail_model(d: TireData, veh: VehicleParameters, c_front, mu, t0, Ct):  # noqa: N803
+    """Model ``tau_a,tot`` [N m] of the front axle: the similarity tire's ``Mz = -t Fy`` of the
+    two front wheels at the measured slips and loads
+    (:func:`~frictionlab.models.lateral_tire.similarity_combined_moment`, slip stiffness from
+    the K(mu) map), compared with the Eq. 5 sensor or ``tau_a_ref`` as in :func:`tire_model`.
+
+    Parameters
+    ----------
+    c_front : cornering stiffness of one front tire [N/rad]
+    mu : friction coefficient, scalar or one per sample [-]
+    t0 : trail at zero slip [m]
+    Ct : trail shape factor [-]
+    """
+    smap = veh.longitudinal.stiffness_map
+    ck = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])
+    shape_c, curv_e = LATERAL_TIRE_SHAPE
+    tau = 0.0
+    for w in ("fl", "fr"):
+        _, _, mz = similarity_combined_moment(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
+                                              ca.DM(d.Fz[w]), c_front, shape_c, curv_e, ck,
+                                              t0, Ct)
+        tau = tau + mz
+    return tau
+
+
+def fit_lateral_trail(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
+                      brush: FitResult, lateral: FitResult,
+                      verbose: bool = False) -> FitResult | None:
+    """Fit the similarity tire's pneumatic trail ``(t0, Ct)`` to the measured aligning moment.
+
+    ``x = (ln t0 / (l/3), Ct)`` with ``l`` the Brush fit's half contact length (``l/3`` is
+    the Brush trail at zero slip, Eq. 34), ``Ct`` in :data:`TRAIL_SHAPE_RANGE` started at
+    the middle of its domain; the force curve is the lateral fit's (front ``C_alpha``, its
+    mu or the log's ``mu_ref``, shape :data:`LATERAL_TIRE_SHAPE`), residual ``tau_a,tot``
+    (Eq. 5 sensor or ``tau_a_ref``, the Brush fit's source) in N m, unweighted.
+    ``diagnostics['trail']`` says whether the trail is written: the lateral tire is chosen,
+    ``Ct`` is determined (95 % interval narrower than :data:`TRAIL_SHAPE_MAX_CI`, not at a
+    bound), and the moment residual is :data:`LATERAL_TIRE_MARGIN` below the Brush fit's.
+
+    Returns
+    -------
+    The fit, or None when the log has no aligning moment (no ``tau_a_ref``, no torques).
+    """
+    if d.tau is None:
+        return None
+    z = settings.uncertainty.confidence_z
+    l_brush = brush.estimate("tire.l").value
+    t_ref = (l_brush if l_brush is not None else veh.tire.l) / 3.0
+    c_front = lateral.estimate("lateral_tire.C_alpha_front").value
+    if d.mu_ref is not None:
+        mu = ca.DM(d.mu_ref)
+    else:
+        mu = lateral.estimate("lateral_tire.mu").value
+    x = ca.SX.sym("x", 2)
+    tau_m = lateral_trail_model(d, veh, c_front, mu, t_ref * ca.exp(x[0]), x[1])
+    order = np.argsort(d.seg_id, kind="stable")
+    res = ca.DM(d.tau[order]) - tau_m[order]
+    lo, hi = TRAIL_SHAPE_RANGE
+    prob = LeastSquaresProblem(x, res, max_iter=settings.tire.max_iter, verbose=verbose,
+                               name="lateral_trail_fit")
+    sol = prob.solve(np.array([0.0, 1.5]), np.array([-3.0, lo]), np.array([3.0, hi]))
+    n = len(d.tau)
+    seg_sorted = d.seg_id[order]
+    ranges = []
+    for s in np.unique(seg_sorted):
+        idx = np.flatnonzero(seg_sorted == s)
+        ranges.append((int(idx[0]), int(idx[-1]) + 1))
+    cov, _info = covariance(prob.jacobian(sol.x), sol.residuals, ranges,
+                            max_lag=int(round(settings.uncertainty.max_lag / 0.05)),
+                            clusters=seg_sorted)
+    t0_v, ct_v = float(t_ref * np.exp(sol.x[0])), float(sol.x[1])
+    ct_sd = float(np.sqrt(cov[1, 1]))
+    resid = {"tau_a": rms(sol.residuals)}
+    brush_rms = float(brush.residual_rms["tau_a"])
+    at_bound = min(ct_v - lo, hi - ct_v) < 1e-4
+    determined = bool(not at_bound and 2.0 * z * ct_sd < TRAIL_SHAPE_MAX_CI)
+    better = bool(resid["tau_a"] < (1.0 - LATERAL_TIRE_MARGIN) * brush_rms)
+    chosen = lateral.diagnostics["family"]["chosen"] == "similarity"
+    written = bool(chosen and determined and better)
+    common = {"z": z, "n_samples": n, "n_segments": d.n_segments, "sol": sol}
+    ests = (make_estimate("lateral_tire.trail_front", t0_v, t0_v * np.sqrt(cov[0, 0]), "m",
+                          residual_rms=resid["tau_a"], **common),
+            make_estimate("lateral_tire.trail_shape_C", ct_v, ct_sd, "-",
+                          residual_rms=resid["tau_a"], identifiable=determined, **common,
+                          note=f"zero of the trail at the force peak; fitted in [{lo:g}, "
+                               f"{hi:g}]"))
+    if written:
+        verdict = "written to the vehicle file"
+    else:
+        why = [w for w, bad in (("the Brush is the lateral tire", not chosen),
+                                ("Ct is not determined by the data", not determined),
+                                ("it does not fit the moment better", not better)) if bad]
+        verdict = "not written (" + "; ".join(why) + ")"
+    note = (f"similarity trail from the aligning moment ({d.tau_source}): t0 {1000 * t0_v:.1f}"
+            f" mm, Ct {ct_v:.3f} +- {ct_sd:.3f}, {resid['tau_a']:.2f} N m RMS against the "
+            f"Brush's {brush_rms:.2f} N m (must be {LATERAL_TIRE_MARGIN:.0%} better): "
+            f"{verdict}")
+    note += "; the sd is conditional on the lateral fit's C_alpha and mu (not propagated)"
+    diag = {"trail": {"brush_rms_Nm": brush_rms, "similarity_rms_Nm": resid["tau_a"],
+                      "determined": determined, "written": written}}
+    log.info("lateral trail fit: %s", note)
+    return FitResult("lateral_trail", ests, sol.success, sol.status, sol.iterations,
                      sol.wall_time, resid, n, d.n_segments, (note,), diagnostics=diag)

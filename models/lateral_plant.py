@@ -16,7 +16,11 @@ import casadi as ca
 import numpy as np
 
 from frictionlab.models.brush import brush_combined_slip
-from frictionlab.models.lateral_tire import peak_slip_angle, similarity_combined_slip
+from frictionlab.models.lateral_tire import (
+    peak_slip_angle,
+    similarity_combined_moment,
+    similarity_combined_slip,
+)
 from frictionlab.models.longitudinal import stiffness_from_mu
 from frictionlab.models.parameters import VehicleParameters
 from frictionlab.models.vehicle import (
@@ -132,19 +136,26 @@ def force_measurement_model(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
 # above (the same expressions) when it has none.
 
 def _lateral_tire_wheel_forces(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
-                               veh: VehicleParameters):
+                               veh: VehicleParameters, with_moment: bool = False):
     """Per-wheel combined-slip similarity forces ``(fl, fr, rl, rr)``, each ``(Fx, Fy)``, and
     the axle forces ``(Fyf, Fyr)`` [N], with the front and rear cornering stiffness of
     ``veh.lateral_tire`` (:func:`~frictionlab.models.lateral_tire.similarity_combined_slip`)
-    and the K(mu) map's slip stiffness, as :func:`_wheel_forces` does for the Brush."""
+    and the K(mu) map's slip stiffness, as :func:`_wheel_forces` does for the Brush.  With
+    ``with_moment`` (needs the tire's trail) the front wheels are ``(Fx, Fy, Mz)``
+    (:func:`~frictionlab.models.lateral_tire.similarity_combined_moment`)."""
     lt = veh.lateral_tire
     smap = veh.longitudinal.stiffness_map
     C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
     alpha_r = rear_slip_angle(alpha_f, r, vx, delta, veh.a, veh.b)
     C, E = lt.shape_C, lt.curvature_E  # noqa: N806
     k, fz = wheels.kappa, wheels.Fz
-    fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], lt.C_alpha_front, C, E,
-                                       C_kappa) for i in (0, 1))
+    if with_moment:
+        fl, fr = (similarity_combined_moment(k[i], alpha_f, mu, fz[i], lt.C_alpha_front, C,
+                                             E, C_kappa, lt.trail_front, lt.trail_shape_C)
+                  for i in (0, 1))
+    else:
+        fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], lt.C_alpha_front, C, E,
+                                           C_kappa) for i in (0, 1))
     rl, rr = (similarity_combined_slip(k[i], alpha_r, mu, fz[i], lt.C_alpha_rear, C, E,
                                        C_kappa) for i in (2, 3))
     Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
@@ -171,6 +182,27 @@ def force_only_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,
                               veh.a, veh.b, Fx_left=fx_left, Fx_right=fx_right, w=veh.track)
     yaw = four_wheel_yaw_moment(Fyf, Fyr, fx_left, fx_right, veh.a, veh.b, veh.track)
     return f, ca.vertcat(Fyf + Fyr, yaw)
+
+
+def aligning_moment_model(alpha_f, mu, vx, r, delta, delta_dot, wheels: WheelInputs,
+                          veh: VehicleParameters):
+    """``(f, h)`` of the aligning-moment EKF: Eq. 36 and ``vertcat(Fyf + Fyr [N],
+    tau_a,tot [N m])``, compared with ``(m ay, tau_a,tot)`` of the Eq. 5 sensor.
+
+    With a trail in ``veh.lateral_tire`` (``has_trail``) the wheel forces and the front
+    aligning moments ``Mz = -t Fy`` are the similarity tire's; otherwise this is
+    :func:`lateral_model` (the Brush, Eq. 34), the same expressions.  Arguments as for
+    :func:`lateral_model`.
+    """
+    lt = veh.lateral_tire
+    if lt is None or not lt.has_trail:
+        return lateral_model(alpha_f, mu, vx, r, delta, delta_dot, wheels, veh)
+    (fl, fr, rl, rr), Fyf, Fyr = _lateral_tire_wheel_forces(  # noqa: N806
+        alpha_f, mu, vx, r, delta, wheels, veh, with_moment=True)
+    f = front_slip_angle_rate(Fyf, Fyr, vx, r, delta_dot, veh.mass, veh.yaw_inertia,
+                              veh.a, veh.b, Fx_left=fl[0] + rl[0], Fx_right=fr[0] + rr[0],
+                              w=veh.track)
+    return f, ca.vertcat(Fyf + Fyr, fl[2] + fr[2])
 
 
 def front_peak_slip_angle(mu, veh: VehicleParameters):

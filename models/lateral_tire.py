@@ -23,8 +23,22 @@ the normalised slip: ``Fx = F u_x / |u|``, ``Fy = -F u_y / |u|`` (a friction cir
 normalised slips, exactly what :func:`~frictionlab.models.brush.brush_combined_slip` does
 with its ``theta`` scaling).  At ``kappa = 0`` it is the pure-slip curve.
 
-There is no aligning moment: the family has no pneumatic-trail model, so only the
-force-only EKF (``--method force``) uses it; the aligning-moment estimators keep the Brush.
+Aligning moment (optional, with a trail in the vehicle file): ``Mz = -t Fy`` with a
+similarity pneumatic trail in the same normalised slip (Pacejka's cosine formula without
+its curvature term)::
+
+    t(u) = t0 cos(Ct atan(Bt u)),   Bt = tan(pi / (2 Ct)) / u*
+
+``t0`` the trail at zero slip, ``Ct`` in (1, 2) the one shape factor, and ``Bt`` tied to the
+force peak ``u*`` (:func:`peak_normalised_slip`) so that the trail vanishes at the force
+peak for every mu and load, as the Brush trail of Eq. 34 vanishes at full sliding (Eq. 23,
+the premise of Eqs. 25-26: the moment peaks and falls before the force).  Beyond the peak
+the trail is negative and tends to ``t0 cos(Ct pi / 2)``.  ``Ct`` sets how early the trail
+falls: towards 1 it drops quickly and crawls to zero, at 2 it is
+``(1 - (u/u*)^2) / (1 + (u/u*)^2)``.  In combined slip ``t`` is evaluated at the norm of the
+normalised slip and ``Mz = -t Fy``, the reduction the Brush uses (Eq. 34,
+:func:`~frictionlab.models.brush.pneumatic_trail`).  Without a trail only the force-only
+EKF (``--method force``) uses the family; the aligning-moment estimators keep the Brush.
 
 All functions take numbers or CasADi expressions for the slips, mu and loads; the shape
 factors ``C`` and ``E`` are numbers of the vehicle file (baked into generated code).
@@ -139,10 +153,93 @@ def similarity_combined_slip(kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa):  # n
     C, E : shape and curvature factors [-]
     C_kappa : longitudinal slip stiffness of one tire [N] (the K(mu) map's value)
     """
+    Fx, Fy, _ = _combined_forces(kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa)  # noqa: N806
+    return Fx, Fy
+
+
+def _combined_forces(kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa):  # noqa: N803
+    """``(Fx, Fy, |u|)`` of :func:`similarity_combined_slip` (``|u|`` floored, [-])."""
     one_plus_kappa = ca.fmax(1.0 + kappa, 1e-3)
     d = ca.fmax(mu * Fz, LOAD_FLOOR)
     ux = C_kappa * kappa / one_plus_kappa / d
     uy = C_alpha * safe_tan(alpha) / one_plus_kappa / d
     u = ca.sqrt(ca.fmax(ux**2 + uy**2, SLIP_NORM_FLOOR))
     force_per_u = mu * Fz * similarity_shape(u, C, E) / u
-    return force_per_u * ux, -force_per_u * uy
+    return force_per_u * ux, -force_per_u * uy, u
+
+
+def trail_slope(Ct: float, C: float, E: float) -> float:  # noqa: N803
+    """Trail factor ``Bt = tan(pi / (2 Ct)) / u*`` [-]: the trail's zero at the force peak.
+
+    Parameters
+    ----------
+    Ct : trail shape factor [-], ``1 < Ct < 2`` (a number, or a CasADi symbol whose
+        range the caller bounds)
+    C, E : shape and curvature factors of the force curve [-] (numbers)
+
+    Raises
+    ------
+    ValueError
+        If ``Ct`` is not in (1, 2) (no zero crossing, or a second one) or the force curve
+        has no finite peak.
+    """
+    if isinstance(Ct, (ca.SX, ca.MX)):  # a decision variable of the fit: bounds elsewhere
+        return ca.tan(math.pi / (2.0 * Ct)) / peak_normalised_slip(C, E)
+    if not 1.0 < Ct < 2.0:
+        raise ValueError(f"similarity trail needs 1 < Ct < 2, got Ct={Ct}")
+    return math.tan(math.pi / (2.0 * Ct)) / peak_normalised_slip(C, E)
+
+
+def similarity_trail(u, t0, Ct, Bt):  # noqa: N803
+    """Pneumatic trail ``t = t0 cos(Ct atan(Bt u))`` [m] at the normalised slip ``u`` [-].
+
+    Even in ``u``; ``t(0) = t0``, ``t = 0`` at ``u = tan(pi/(2 Ct)) / Bt`` (the force peak
+    with :func:`trail_slope`), ``t -> t0 cos(Ct pi/2) < 0`` for large ``|u|``.
+
+    Parameters
+    ----------
+    u : normalised slip ``C_alpha tan(alpha) / (mu Fz)`` (or its combined-slip norm) [-]
+    t0 : trail at zero slip [m]
+    Ct : trail shape factor [-], ``1 < Ct < 2``
+    Bt : trail slope factor [-] (:func:`trail_slope`)
+    """
+    return t0 * ca.cos(Ct * ca.atan(Bt * u))
+
+
+def similarity_aligning_moment(alpha, mu, Fz, C_alpha, C, E, t0, Ct):  # noqa: N803
+    """Pure-slip aligning moment of one tire ``Mz = -t(u) Fy`` [N m] (module notes).
+
+    Positive for positive ``alpha`` below the force peak (a restoring moment with the sign
+    of the Brush ``tau_a`` of Eq. 4), zero at the peak, negative beyond.
+
+    Parameters
+    ----------
+    alpha : slip angle [rad], ``|alpha| < pi/2``
+    mu : friction coefficient [-]
+    Fz : normal load [N]
+    C_alpha : cornering stiffness of one tire [N/rad]
+    C, E : shape and curvature factors of the force curve [-] (numbers)
+    t0 : trail at zero slip [m]
+    Ct : trail shape factor [-], ``1 < Ct < 2``
+    """
+    d = ca.fmax(mu * Fz, LOAD_FLOOR)
+    u = C_alpha * safe_tan(alpha) / d
+    fy = -mu * Fz * similarity_shape(u, C, E)
+    return -similarity_trail(u, t0, Ct, trail_slope(Ct, C, E)) * fy
+
+
+def similarity_combined_moment(kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa, t0, Ct):  # noqa: N803
+    """Combined-slip similarity tire with its aligning moment: ``(Fx, Fy, Mz)`` [N, N, N m].
+
+    ``(Fx, Fy)`` of :func:`similarity_combined_slip`; ``Mz = -t(|u|) Fy`` with the trail of
+    :func:`similarity_trail` at the norm of the normalised slip (the Brush's reduction,
+    Eq. 34).  At ``kappa = 0`` it equals :func:`similarity_aligning_moment`.
+
+    Parameters
+    ----------
+    kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa : as for :func:`similarity_combined_slip`
+    t0 : trail at zero slip [m]
+    Ct : trail shape factor [-], ``1 < Ct < 2``
+    """
+    Fx, Fy, u = _combined_forces(kappa, alpha, mu, Fz, C_alpha, C, E, C_kappa)  # noqa: N806
+    return Fx, Fy, -similarity_trail(u, t0, Ct, trail_slope(Ct, C, E)) * Fy

@@ -109,6 +109,26 @@ class LateralTireParameters:
                           "sin(C pi/2))", gt=1.0, lt=2.0)
     curvature_E: float = _num("-", "Magic-Formula curvature factor E", ge=-10.0,  # noqa: N815
                               lt=1.0)
+    trail_front: float | None = field(default=None, metadata={
+        "unit": "m", "doc": "optional: pneumatic trail of one front tire at zero slip t0 "
+        "(Mz = -t Fy); absent: no aligning moment, the Eq. 5 estimators keep the Brush",
+        "gt": 0.0, "le": 0.5})
+    trail_shape_C: float | None = field(default=None, metadata={  # noqa: N815
+        "unit": "-", "doc": "trail shape factor Ct of t = t0 cos(Ct atan(Bt u)), its zero at "
+        "the force peak; needed with trail_front", "gt": 1.0, "lt": 2.0})
+
+    def cross_field_problems(self) -> list[tuple[str, str]]:
+        """The trail needs both of its keys."""
+        if (self.trail_front is None) != (self.trail_shape_C is None):
+            given = "trail_front" if self.trail_front is not None else "trail_shape_C"
+            other = "trail_shape_C" if given == "trail_front" else "trail_front"
+            return [(other, f"missing key: {given} is given, the trail needs both")]
+        return []
+
+    @property
+    def has_trail(self) -> bool:
+        """Whether the tire has an aligning-moment (pneumatic-trail) model."""
+        return self.trail_front is not None and self.trail_shape_C is not None
 
 
 @dataclass(frozen=True)

@@ -71,6 +71,7 @@ from frictionlab.models.filters import FILTER_NAMES, FilterBank, filtered_aligni
 from frictionlab.models.integration import rk4
 from frictionlab.models.lateral_plant import (
     WheelInputs,
+    aligning_moment_model,
     force_measurement_model,
     force_only_model,
     front_peak_slip_angle,
@@ -244,10 +245,12 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         ``rate``, ``rk4_margin``, ``load_transfer``, ``speed_reference``)
     ekf : noise covariances and covariance guards
     n_sub : RK4 sub-steps per sample (default: :func:`ekf_substeps`)
-    measurement : :data:`MEASUREMENTS`: ``y = (m ay, tau_a,tot)`` with ``h`` from
-        :func:`~frictionlab.models.lateral_plant.lateral_model`, or ``y = (m ay, Iz r_dot)``
-        with ``h`` from :func:`~frictionlab.models.lateral_plant.force_measurement_model`
-        (``r_dot`` is the state-variable filter's derivative of ``r``)
+    measurement : :data:`MEASUREMENTS`: ``y = (m ay, tau_a,tot)`` with ``f, h`` from
+        :func:`~frictionlab.models.lateral_plant.aligning_moment_model` (the Brush of
+        ``lateral_model``, or the similarity tire with its trail when ``veh.lateral_tire``
+        has one), or ``y = (m ay, Iz r_dot)`` with ``h`` from
+        :func:`~frictionlab.models.lateral_plant.force_only_model` (``r_dot`` is the
+        state-variable filter's derivative of ``r``)
     """
     if measurement not in MEASUREMENTS:
         raise UserInputError(f"unknown EKF measurement {measurement!r}; expected one of "
@@ -271,10 +274,14 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     m_, f_ = clipped_inputs(meas_s, flags_s)
     wheels, _ = wheel_inputs(veh, cfg, m_, f_["has_wheel_speeds"])
     has_dd = f_["has_delta_dot"]
-    # the vehicle's lateral tire (if any) serves the force-only step; it has no aligning
-    # moment, so the Eq. 5 measurement keeps the Brush
-    lat_tire = measurement == "yaw_moment" and veh.lateral_tire is not None
-    plant = force_only_model if lat_tire else lateral_model
+    # the vehicle's lateral tire (if any) serves the force-only step, and the Eq. 5 step
+    # only when it has a trail: without one it has no aligning moment to compare with
+    lt = veh.lateral_tire
+    lat_tire = lt is not None and (measurement == "yaw_moment" or lt.has_trail)
+    if measurement == "aligning_moment":
+        plant = aligning_moment_model  # lateral_model's expressions without a trail
+    else:
+        plant = force_only_model if lat_tire else lateral_model
 
     def rhs(s):
         xf = s[1:]
@@ -288,8 +295,8 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     phi = ca.jacobian(ca.vertcat(s[0], mu_s), z_s)                 # discretised Eq. 36
     sig_s = bank.signals(xf_s, m_, has_dd)
     if measurement == "aligning_moment":
-        _, h_s = lateral_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
-                               sig_s["delta_dot"], wheels, veh)
+        _, h_s = aligning_moment_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
+                                       sig_s["delta_dot"], wheels, veh)
         y2 = filtered_aligning_moment(veh.steering, sig_s)
     elif lat_tire:
         _, h_s = force_only_model(a_s, mu_s, m_["vx"], sig_s["r"], sig_s["delta"],
