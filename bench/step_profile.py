@@ -13,7 +13,9 @@ build's flags and times it:
   its branch served (``decide``, the gate alone, each branch), and the two pieces of the
   lateral branch that dominated the step before it was split: the lateral plant of Eq. 36
   (evaluated four times per sample by RK4) and the Eq. 16 gain (its Jacobians, once per
-  sample).  CasADi's instruction count of each part is reported beside its time;
+  sample).  CasADi's instruction count of each part is reported beside its time, and of
+  an SX part the C library calls it makes per evaluation (``libm``: ``tan``, ``cos``,
+  ``tanh``, ... by name; ``sqrt`` is an instruction, counted too);
 * ``shares``: per log, the time of ``decide`` and of each branch weighted by how often the
   branch ran, as fractions of the measured step.
 
@@ -116,6 +118,25 @@ int main(int argc, char** argv) {
   return 0;
 }
 """
+
+
+LIBM_OPS = ("sin", "cos", "tan", "tanh", "exp", "log", "atan", "atan2", "asin", "acos",
+            "sinh", "cosh", "expm1", "log1p", "pow", "sqrt")
+"""Operations that the generated C evaluates through the C math library (``sqrt`` is an
+instruction on x86-64, counted as well)."""
+
+
+def _libm_calls(fn: ca.Function) -> dict[str, int]:
+    """Calls per evaluation of an SX Function, by C math function name (empty for MX)."""
+    if not fn.is_a("SXFunction"):
+        return {}
+    codes = {getattr(ca, f"OP_{n.upper()}"): n for n in LIBM_OPS if hasattr(ca, f"OP_{n.upper()}")}
+    counts: dict[str, int] = {}
+    for k in range(fn.n_instructions()):
+        name = codes.get(fn.instruction_id(k))
+        if name:
+            counts[name] = counts.get(name, 0) + 1
+    return dict(sorted(counts.items()))
 
 
 def _generate(fn: ca.Function, folder: Path) -> ca.Function:
@@ -247,7 +268,8 @@ def main() -> None:
             d = root / name
             d.mkdir()
             result["pieces"][name] = {"us": 1e6 * _time_c(fn, inputs, args.calls, d),
-                                      "instructions": int(fn.n_instructions())}
+                                      "instructions": int(fn.n_instructions()),
+                                      "libm": _libm_calls(fn)}
     pieces = result["pieces"]
     for scenario, rec in result["logs"].items():
         served = {b: s * pieces[f"branch_{b}"]["us"] for b, s in rec["branch_share"].items()

@@ -14,6 +14,8 @@ derivative is exact on both sides of ``alpha_sl``.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 
 from frictionlab.models.casadi_ops import clip, safe_tan
@@ -23,6 +25,18 @@ LOAD_FLOOR = 1e-3
 
 SLIP_NORM_FLOOR = 1e-20
 """Floor of the squared combined slip norm, keeps d sqrt / d sigma finite at 0."""
+
+SLIP_NORM_MIN = math.sqrt(SLIP_NORM_FLOOR)
+"""Floor of the combined slip norm itself [-] (``sqrt`` of :data:`SLIP_NORM_FLOOR`)."""
+
+
+def _is_structural_zero(x) -> bool:
+    """True if ``x`` is the number 0 or a CasADi SX/MX constant 0 (known before evaluation)."""
+    if isinstance(x, (int, float)):
+        return x == 0.0
+    if isinstance(x, (ca.SX, ca.MX)):
+        return x.is_scalar() and x.is_zero()
+    return False
 
 
 def brush_theta(mu, Fz, cp, l):  # noqa: E741 - paper symbol
@@ -130,7 +144,14 @@ def brush_combined_slip(kappa, alpha, mu, Fz, cp, l, C_kappa=None):  # noqa: E74
         theta_x = theta_y * C_kappa / (2.0 * cp * l**2)
     sx = theta_x * sigma_x
     sy = theta_y * sigma_y
-    u = ca.sqrt(ca.fmax(sx**2 + sy**2, SLIP_NORM_FLOOR))
+    if _is_structural_zero(sx) or _is_structural_zero(sy):
+        # pure slip known when the expression is built (kappa = 0: the undriven wheels that
+        # are the speed reference; alpha = 0: the K(mu) secants): sqrt(s^2) is |s| exactly
+        # in binary floating point, so the norm needs no square root (docs/deploy.md,
+        # "Speed of the step")
+        u = ca.fmax(ca.fabs(sx + sy), SLIP_NORM_MIN)
+    else:
+        u = ca.sqrt(ca.fmax(sx**2 + sy**2, SLIP_NORM_FLOOR))
     uc = ca.fmin(u, 1.0)
     # (F / u): equals mu Fz (3 - 3u + u^2) below saturation and mu Fz / u above.
     force_per_u = mu * Fz * (3.0 - 3.0 * uc + uc**2) / ca.fmax(u, 1.0)
