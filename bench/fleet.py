@@ -19,9 +19,19 @@ of it outside the tasks, ``(workers * wall - sum of task times) / logs`` (schedu
 alone); the CPU time of this process (the client and, on a local cluster, the
 scheduler) per log; each worker's peak resident memory, and the largest log's size in
 memory.
-The machine's load average is reported before and after: this 2-core machine is shared.
+The machine's load average is reported before and after: this 2-core machine is shared;
+so is ``machine_scaling``, what two CPU-bound processes get done together relative to
+one alone at that moment (2.0 on two idle cores), the ceiling of the speed-up then.
 
-Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2]``
+``--logs-per-task 8,1`` runs each worker count with tasks of up to 8 logs (the
+command's default, :func:`frictionlab.fleet.batch.task_sizes`) and with one log per
+task; ``--dask tuned,default`` with the local cluster of the command
+(:func:`frictionlab.fleet.batch.local_cluster`) and with Dask's default settings; side
+by side in one run, a speed-up for each combination.  Besides the measured speed-up, the
+one two idle cores would allow from the CPU time per log (this machine is shared).
+
+Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2] [--logs-per-task 8]
+[--dask tuned]``
 """
 
 from __future__ import annotations
@@ -41,7 +51,7 @@ import numpy as np
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.errors import FrictionlabFailure
 from frictionlab.estimate_job import EstimateConfigs
-from frictionlab.fleet.batch import run_batch
+from frictionlab.fleet.batch import local_cluster, run_batch
 from frictionlab.fleet.inputs import expand_logs, log_jobs
 from frictionlab.io.writer import write_log
 from frictionlab.settings_files import load_estimator_settings
@@ -106,13 +116,44 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs) -> dict:
-    """Start a cluster of ``workers``, warm it up, run the fleet; the numbers."""
+def _cpu_s() -> float:
+    """CPU time of this process so far [s] (all its threads)."""
+    return time.process_time()
+
+
+def _spin(n: int) -> float:
+    """Wall time [s] of ``n`` iterations of a pure-Python loop (CPU only, no memory)."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i % 7
+    return time.perf_counter() - t0
+
+
+def machine_scaling(n: int = 3_000_000) -> float:
+    """How much two CPU-bound processes get done together, relative to one alone, on this
+    machine now (2.0 on two idle cores): the ceiling of a 2-worker speed-up while other
+    processes share the cores."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_spin, [1000, 1000]))  # both processes started
+        one = min(pool.submit(_spin, n).result() for _ in range(2))
+        two = list(pool.map(_spin, [n, n]))
+    return 2.0 * one / max(two)
+
+
+def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs,
+            logs_per_task: int, dask_settings: str) -> dict:
+    """Start a cluster of ``workers`` (``dask_settings``: ``tuned``, the command's, or
+    ``default``, Dask's), warm it up, run the fleet in tasks of up to ``logs_per_task``
+    logs; the numbers."""
     from distributed import Client, LocalCluster
 
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    cluster = (local_cluster(workers) if dask_settings == "tuned" else
+               LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR))
     client = Client(cluster)
     start_s = time.perf_counter() - t0
     try:
@@ -120,7 +161,10 @@ def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs) -> 
         run_batch(warmup, out / "warmup", configs, client, progress=False)
         warm_s = time.perf_counter() - t0
         rss_idle = client.run(_rss_mb)
-        res = run_batch(jobs, out / "fleet", configs, client, progress=False)
+        cpu0 = client.run(_cpu_s)
+        res = run_batch(jobs, out / "fleet", configs, client, progress=False,
+                        max_logs_per_task=logs_per_task)
+        cpu1 = client.run(_cpu_s)
         rss_peak = client.run(_rss_mb)
     finally:
         client.close()
@@ -131,7 +175,8 @@ def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs) -> 
     read_est_s = sum(r["read_s"] + r["run_s"] for r in rows)
     samples = sum(r["n_samples"] for r in rows)
     return {
-        "workers": workers, "cluster_start_s": start_s, "warmup_s": warm_s,
+        "workers": workers, "max_logs_per_task": logs_per_task, "dask": dask_settings,
+        "cluster_start_s": start_s, "warmup_s": warm_s,
         "build_and_ship_s": res.setup_s, "wall_s": res.seconds, "ok": len(rows),
         "failed": res.count("failed"), "skipped": res.count("skipped"),
         "logs_per_s": n / res.seconds, "samples_per_s": samples / res.seconds,
@@ -142,6 +187,7 @@ def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs) -> 
         "overhead_ms_per_log": 1e3 * (workers * res.seconds - read_est_s) / n,
         "scheduling_ms_per_log": 1e3 * (workers * res.seconds - task_s) / n,
         "client_and_scheduler_cpu_ms_per_log": 1e3 * res.client_cpu_s / n,
+        "worker_cpu_ms_per_log": 1e3 * sum(cpu1[a] - cpu0.get(a, 0.0) for a in cpu1) / n,
         "worker_rss_idle_mb": sorted(rss_idle.values()),
         "worker_rss_peak_mb": sorted(rss_peak.values()),
         "worker_rss_growth_mb": max(rss_peak[a] - rss_idle.get(a, 0.0) for a in rss_peak),
@@ -154,10 +200,18 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=1.0, help="driving in all [h]")
     ap.add_argument("--workers", default="1,2", help="worker counts, comma separated")
     ap.add_argument("--gains", default="designed_jaguar_s_type")
+    ap.add_argument("--logs-per-task", default="8",
+                    help="most logs per task, comma separated (each with every worker count)")
+    ap.add_argument("--dask", default="tuned",
+                    help="tuned (the command's local cluster) and/or default (Dask's settings)")
     args = ap.parse_args()
     counts = [int(w) for w in args.workers.split(",")]
+    dask_settings = args.dask.split(",")
+    per_task = [int(k) for k in args.logs_per_task.split(",")]
+    variants = [(k, d) for d in dask_settings for k in per_task]
     result: dict = {"python": platform.python_version(), "machine": platform.machine(),
-                    "cpus": os.cpu_count(), "load_before": list(os.getloadavg())}
+                    "cpus": os.cpu_count(), "load_before": list(os.getloadavg()),
+                    "machine_scaling_before": machine_scaling()}
     configs = EstimateConfigs(load_vehicle("jaguar_s_type"), load_gains(args.gains),
                               load_estimator_settings(None))
     with tempfile.TemporaryDirectory() as tmp:
@@ -167,12 +221,31 @@ def main() -> None:
         result["fleet"]["make_s"] = time.perf_counter() - t0
         jobs = log_jobs(expand_logs([str(tmp / "logs")]))
         warmup = jobs[:4]
-        runs = [run_one(w, jobs, warmup, tmp / f"w{w}", configs) for w in counts]
+        # the worker counts of one task size one after the other: the two runs of a
+        # speed-up are close in time on this shared machine
+        runs = [run_one(w, jobs, warmup, tmp / f"w{w}-k{k}-{d}", configs, k, d)
+                for k, d in variants for w in counts]
     result["runs"] = runs
     result["load_after"] = list(os.getloadavg())
-    by = {r["workers"]: r for r in runs}
-    if 1 in by and 2 in by:
-        result["speedup_2_over_1"] = by[2]["logs_per_s"] / by[1]["logs_per_s"]
+    result["machine_scaling_after"] = machine_scaling()
+    by = {(r["workers"], r["max_logs_per_task"], r["dask"]): r for r in runs}
+    pairs = [(k, d) for k, d in variants if (1, k, d) in by and (2, k, d) in by]
+    speedups = {f"{k} logs/task, {d}": by[2, k, d]["logs_per_s"] / by[1, k, d]["logs_per_s"]
+                for k, d in pairs}
+    if speedups:
+        result["speedup_2_over_1"] = next(iter(speedups.values()))
+        result["speedup_2_over_1_by_variant"] = speedups
+    for r in runs:
+        r["cpu_ms_per_log"] = (r["worker_cpu_ms_per_log"]
+                               + r["client_and_scheduler_cpu_ms_per_log"])
+    # the speed-up two idle cores would give, from the CPU time per log (the other
+    # engineers' processes take a share of this machine's cores that varies by run): one
+    # worker at its CPU time per log (the client and scheduler on the other core), two
+    # workers, the client and the scheduler sharing two cores; an underestimate, since
+    # the one worker also waits for the scheduler between tasks
+    result["speedup_2_over_1_idle_cores_estimate"] = {
+        f"{k} logs/task, {d}": 2.0 * by[1, k, d]["worker_cpu_ms_per_log"]
+        / by[2, k, d]["cpu_ms_per_log"] for k, d in pairs}
     result["targets"] = {
         "speedup_ge_1.8": result.get("speedup_2_over_1", 0.0) >= 1.8,
         "overhead_le_50_ms_per_log": all(r["overhead_ms_per_log"] <= 50.0 for r in runs),

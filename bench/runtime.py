@@ -25,6 +25,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -106,10 +107,18 @@ def cli_single_log(log, n: int, gains: str, tmp: Path, repeat: int) -> dict:
     env["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
     subprocess.run(cmd, check=True, capture_output=True, env=env)  # writes the bytecode
     wall = _best(lambda: subprocess.run(cmd, check=True, capture_output=True, env=env), repeat)
+    # the CPU time of the command (user + system, all its threads), less sensitive than the
+    # wall time to the other processes of a shared machine
+    cpu = []
+    for _ in range(repeat):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        subprocess.run(cmd, check=True, capture_output=True, env=env)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
     wall_as_is = _best(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)
     version = _best(lambda: subprocess.run([exe, "--version"], check=True,
                                            capture_output=True, env=env), repeat)
-    return {"samples": n, "estimate_parquet_wall_s": wall,
+    return {"samples": n, "estimate_parquet_wall_s": wall, "estimate_parquet_cpu_s": min(cpu),
             "estimate_parquet_wall_environment_as_is_s": wall_as_is,
             "version_wall_s": version, "target_le_1_s": wall <= 1.0,
             "version_le_0.3_s": version <= 0.3}

@@ -26,8 +26,7 @@ from frictionlab.io.ingest import load_measurements, refuse_implausible
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 from frictionlab.runtime.api import EstimateResult, Estimator, create_estimator, resolve_method
 from frictionlab.runtime.codegen import BuildInfo
-from frictionlab.runtime.ekf import EKFSettings
-from frictionlab.runtime.settings import EstimatorSettings
+from frictionlab.runtime.settings import EKFSettings, EstimatorSettings
 from frictionlab.runtime.step import step_kind
 
 
@@ -131,7 +130,8 @@ def estimate_log(log: str | os.PathLike[str], out: str | os.PathLike[str],
                  channel_map: ChannelMap | str | os.PathLike[str] | None = None,
                  estimators: Estimators | None = None,
                  notify: Callable[[str], object] | None = None,
-                 before_write: Callable[[], object] | None = None) -> EstimateOutcome:
+                 before_write: Callable[[], object] | None = None,
+                 fsync: bool = True) -> EstimateOutcome:
     """Estimate mu over one log and write the estimate file (CSV or Parquet by suffix).
 
     Parameters
@@ -147,6 +147,8 @@ def estimate_log(log: str | os.PathLike[str], out: str | os.PathLike[str],
         created for this log and closed afterwards
     notify : receives each notice of the method selection (default: ignored)
     before_write : called just before the file is written (a last check of ``out``)
+    fsync : sync the estimate file before it is renamed into place
+        (:func:`frictionlab.estimates.write_estimate`)
 
     Python warnings of reading and estimating (data quality, the glitch gate) are issued
     as they happen; the caller records or prints them.
@@ -161,7 +163,8 @@ def estimate_log(log: str | os.PathLike[str], out: str | os.PathLike[str],
     if estimators is None:
         with Estimators(configs) as own:
             return estimate_log(log, out, configs, method=method, channel_map=channel_map,
-                                estimators=own, notify=notify, before_write=before_write)
+                                estimators=own, notify=notify, before_write=before_write,
+                                fsync=fsync)
     t0 = time.perf_counter()
     ingested = load_measurements(log, channel_map, require=("any",))
     t_read = time.perf_counter() - t0
@@ -177,6 +180,6 @@ def estimate_log(log: str | os.PathLike[str], out: str | os.PathLike[str],
     if before_write is not None:
         before_write()
     t0 = time.perf_counter()
-    path = write_estimate(result, out)
+    path = write_estimate(result, out, fsync=fsync)
     return EstimateOutcome(result, chosen, path, est.backend, est.build, t_read, t_run,
                            time.perf_counter() - t0)

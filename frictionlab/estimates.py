@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 
 from frictionlab.errors import UserInputError
 from frictionlab.io.input_files import check_log_file
@@ -172,6 +171,8 @@ def _arrow_writes_repr() -> bool:
 
 
 def _float_text(x: np.ndarray, arrow: bool) -> pa.Array:
+    import pyarrow.compute as pc  # CSV only: a Parquet estimate needs none of it (40-70 ms)
+
     if not arrow:
         return _strings([repr(v) for v in x.tolist()])
     text = pc.cast(_arrow(x), pa.string())
@@ -205,6 +206,8 @@ def float_text(values: np.ndarray) -> pa.Array:
 def _csv_chunks(result: EstimateResult) -> Iterator[pa.Buffer]:
     """The body of the CSV (every line after the header), a buffer per
     :data:`CSV_CHUNK` rows."""
+    import pyarrow.compute as pc
+
     cols = _columns(result)
     names = _strings(list(MODES))
     for i0 in range(0, len(cols["t"]), CSV_CHUNK):
@@ -235,7 +238,8 @@ def _parquet_table(result: EstimateResult) -> pa.Table:
     return pa.table(arrays, metadata={PARQUET_KEY: json.dumps(meta).encode()})
 
 
-def write_estimate(result: EstimateResult, path: str | os.PathLike[str]) -> Path:
+def write_estimate(result: EstimateResult, path: str | os.PathLike[str], *,
+                   fsync: bool = True) -> Path:
     """Write an estimate file atomically, CSV or Parquet by the suffix of ``path``.
 
     Parameters
@@ -246,6 +250,10 @@ def write_estimate(result: EstimateResult, path: str | os.PathLike[str]) -> Path
         [rad]; an absent ``rejected`` is written as 0, an absent float column as NaN).
     path : str or Path
         ``.csv`` or ``.parquet``; its folder is created if missing.
+    fsync : bool
+        Sync the file to the disk before it is renamed into place (the default); without,
+        a power cut may leave it empty or lose it (a fleet run checks its files' sha256
+        instead, :mod:`frictionlab.fleet.tasks`).  Atomic either way.
 
     Returns
     -------
@@ -267,11 +275,11 @@ def write_estimate(result: EstimateResult, path: str | os.PathLike[str]) -> Path
         import pyarrow.parquet as pq
 
         table = _parquet_table(result)
-        with atomic_file(path, "wb") as fh:
+        with atomic_file(path, "wb", fsync=fsync) as fh:
             # dictionary pages only for the mode names: float columns do not repeat
             pq.write_table(table, fh, use_dictionary=["mode"])
         return path
-    with atomic_file(path, "w", newline="") as fh:
+    with atomic_file(path, "w", newline="", fsync=fsync) as fh:
         csv.writer(fh).writerow(ESTIMATE_COLUMNS + EXTRA_COLUMNS)
         fh.flush()
         for chunk in _csv_chunks(result):
@@ -320,6 +328,7 @@ def _parquet_meta(path: Path) -> dict:
 
 
 def _read_parquet_estimate(path: Path) -> EstimateResult:
+    import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
     check_log_file(path)

@@ -10,8 +10,7 @@ from __future__ import annotations
 from frictionlab.config import load_dataclass, load_gains, resolve_config
 from frictionlab.design.settings import DesignSettings
 from frictionlab.models.parameters import ObserverGains
-from frictionlab.runtime.ekf import EKFSettings
-from frictionlab.runtime.settings import EstimatorSettings
+from frictionlab.runtime.settings import EKFSettings, EstimatorSettings
 
 __all__ = ["load_ekf_settings", "load_estimator_settings", "load_paper_gains"]
 

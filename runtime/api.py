@@ -14,8 +14,8 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import casadi as ca
 import numpy as np
 
 from frictionlab.errors import UserInputError
@@ -23,12 +23,14 @@ from frictionlab.io.validation import check_time_base
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
 from frictionlab.models.signals import METHOD_SENSORS, missing_for
 from frictionlab.runtime.codegen import BuildInfo, BuildInputs, ensure_build
-from frictionlab.runtime.ekf import EKFSettings
 from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.native import NativeEstimator
-from frictionlab.runtime.settings import EstimatorSettings
+from frictionlab.runtime.settings import EKFSettings, EstimatorSettings
 from frictionlab.runtime.step import EKF_KINDS, METHODS, StepInputs, StepSpec, step_kind
+
+if TYPE_CHECKING:  # the casadi backend's Functions come from the step itself
+    import casadi as ca
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +40,9 @@ WHEEL_COLUMNS = ("omega_fl", "omega_fr", "omega_rl", "omega_rr")
 TORQUE_COLUMNS = ("tau_s", "tau_m")
 CHUNK = 4096
 """Samples per call of the CasADi batch (``mapaccum``) in the ``casadi`` backend."""
+MATRIX_ROWS = 4096
+"""Rows of the measurement matrix assembled at a time (:func:`measurement_matrix`): the
+block's columns and rows (0.6 MB) stay in the cache while they are interleaved."""
 
 
 @dataclass(frozen=True)
@@ -118,17 +123,20 @@ def measurement_matrix(log: Mapping[str, np.ndarray], method: str = "integrated"
         warnings.warn("no wheel speeds in the log: longitudinal estimators disabled, lateral "
                       "estimation only", stacklevel=2)
     has_dd = "delta_dot" in log
-    cols = []
-    for name in MEAS_NAMES:
-        if name in log and (name not in WHEEL_COLUMNS or has_w):
-            cols.append(np.asarray(log[name], dtype=float))
-        else:
-            cols.append(np.zeros(n))
-    # rows of columns, then one transposing copy: half the time of column_stack, which
-    # writes each column across the whole matrix (0.06 s for a 1-hour 100 Hz log)
-    meas = np.stack(cols).T.copy()
-    if not np.all(np.isfinite(meas)):
-        raise UserInputError("the log has non-finite values; the estimator needs finite inputs")
+    zeros = np.zeros(n)
+    cols = [np.asarray(log[name], dtype=float)
+            if name in log and (name not in WHEEL_COLUMNS or has_w) else zeros
+            for name in MEAS_NAMES]
+    meas = np.empty((n, len(MEAS_NAMES)))
+    # interleaved a block of rows at a time, checked while it is in the cache: a whole
+    # stack and transposing copy moved the 49 MB of a 1-hour 100 Hz log twice (50-200 ms
+    # on the loaded 2-core machine of 2026-12-17, 17-50 ms in blocks)
+    for i0 in range(0, n, MATRIX_ROWS):
+        block = meas[i0:i0 + MATRIX_ROWS]
+        np.stack([c[i0:i0 + MATRIX_ROWS] for c in cols], axis=1, out=block)
+        if not np.isfinite(block).all():
+            raise UserInputError("the log has non-finite values; the estimator needs finite "
+                                 "inputs")
     return meas, has_w, has_dd
 
 
@@ -203,8 +211,9 @@ def run_inputs(log: Mapping[str, np.ndarray], quality, method: str, rate: float)
         if hold.shape != (n,) or reset.shape != (n,):
             raise UserInputError(f"quality flags of shape {hold.shape}/{reset.shape} for "
                                  f"a log of {n} samples")
-        log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
-               for k, v in log.items()}
+        if hold.any():  # else nothing to fill: the log (and its source) as it is
+            log = {k: (_fill_held(np.asarray(v, dtype=float), hold) if k != "t" else v)
+                   for k, v in log.items()}
     meas, has_w, has_dd = measurement_matrix(log, method)
     torques = has_torques(log)
     if not torques and method == "ekf":

@@ -38,9 +38,8 @@ import shutil
 import subprocess
 import time
 from dataclasses import dataclass, fields
+from importlib.metadata import version as _dist_version
 from pathlib import Path
-
-import casadi as ca
 
 from frictionlab.errors import FrictionlabFailure
 from frictionlab.io.output_files import (
@@ -84,6 +83,11 @@ CASADI_REAL = "double"
 
 def _version() -> str:
     return __version__
+
+
+def _casadi_version() -> str:
+    """CasADi's version without importing it (a reused build needs no CasADi)."""
+    return _dist_version("casadi")
 
 
 def code_fingerprint() -> str:
@@ -154,7 +158,7 @@ class BuildInputs(StepInputs):
         """
         text = json.dumps({"kind": self.kind, "inputs": self.hashes(),
                            "frictionlab": _version(),
-                           "code": code_fingerprint(), "casadi": ca.__version__,
+                           "code": code_fingerprint(), "casadi": _casadi_version(),
                            "cflags": list(CFLAGS), "format": MANIFEST_FORMAT,
                            "types": [CASADI_INT, CASADI_REAL], "platform": _platform()},
                           sort_keys=True)
@@ -278,6 +282,8 @@ def generate(inputs: StepInputs, folder: Path, prefix: str = PREFIX,
 
     ``step``: the step built from ``inputs`` if the caller has it (else it is built here).
     """
+    import casadi as ca
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if step is None:
@@ -336,7 +342,7 @@ def _manifest(inputs: BuildInputs, src: GeneratedSource, lib: Path, cc: str,
         "inputs_sha256": inputs.hashes(),
         "frictionlab_version": _version(),
         "code_sha256": code_fingerprint(),
-        "casadi_version": ca.__version__,
+        "casadi_version": _casadi_version(),
         "compiler": {"path": cc, "version": _compiler_version(cc), "flags": list(CFLAGS)},
         "types": {"casadi_int": CASADI_INT, "casadi_real": CASADI_REAL},
         "platform": _platform(),
@@ -458,7 +464,7 @@ def _differences(manifest: dict, inputs: BuildInputs | None) -> str:
     if manifest.get("code_sha256") != code_fingerprint():
         diff.append("other model code")
     for key, now, what in (("frictionlab_version", _version(), "frictionlab"),
-                           ("casadi_version", ca.__version__, "CasADi"),
+                           ("casadi_version", _casadi_version(), "CasADi"),
                            ("platform", _platform(), "platform")):
         if manifest.get(key) != now:
             diff.append(f"{what} {str(manifest.get(key))[:40]}")

@@ -57,14 +57,12 @@ EKF uses no aligning-moment bound (it would no longer be a plain EKF).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from importlib import resources
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from frictionlab.errors import UserInputError
-from frictionlab.io.yaml_files import load_dataclass
 from frictionlab.models.brush import brush_theta
 from frictionlab.models.casadi_ops import clip
 from frictionlab.models.filters import FILTER_NAMES, FilterBank, filtered_aligning_moment
@@ -79,13 +77,16 @@ from frictionlab.models.lateral_plant import (
     wheel_loads,
 )
 from frictionlab.models.parameters import VehicleParameters
-from frictionlab.models.parameters import quantity as _num
 from frictionlab.models.vehicle import body_sideslip
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES
 from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
 from frictionlab.runtime.modes import LATERAL, OPEN_LOOP
 from frictionlab.runtime.preprocess import clipped_inputs, filter_bank, wheel_inputs
-from frictionlab.runtime.settings import EstimatorSettings
+from frictionlab.runtime.settings import (  # EKFSettings: its earlier home, re-exported
+    EKFSettings,
+    EstimatorSettings,
+    default_ekf_settings,
+)
 from frictionlab.runtime.stability import operating_grid, substep_count
 
 RK4_GAP_LIMIT = 2.5
@@ -97,49 +98,6 @@ __all__ = ["MEASUREMENTS", "EKFSettings", "EKFStep", "build_ekf_step", "default_
            "ekf_substeps", "memory_names"]
 
 
-
-
-@dataclass(frozen=True)
-class EKFSettings:
-    """Noise covariances and covariance guards of the EKF (``configs/estimator/ekf.yaml``).
-
-    The reasoning behind the defaults is in ``docs/ekf.md``.
-    """
-
-    q_alpha: float = _num("rad^2/s", "process-noise density of alpha_f (model error of "
-                          "Eq. 36)", ge=1e-15, le=1.0)
-    q_mu: float = _num("1/s", "process-noise density of the mu random walk", ge=1e-15, le=100.0)
-    r_lateral_force: float = _num("N", "1-sigma error of m ay vs Fyf + Fyr (sensor + model)",
-                                  ge=1e-3, le=1e6)
-    r_aligning_moment: float = _num("N m", "1-sigma error of the Eq. 5 aligning-moment sensor "
-                                    "vs 2 tau_a (sensor + model)", ge=1e-3, le=1e5)
-    excitation_ay: float = _num("m/s^2", "R_22 inflation (1 + (excitation_ay/|ay|)^2) at low "
-                                "lateral acceleration; 0 disables", ge=0.0, le=40.0)
-    p0_alpha: float = _num("rad^2", "initial variance of alpha_f", ge=1e-15, le=1.0)
-    p0_mu: float = _num("-", "initial variance of mu", ge=1e-15, le=10.0)
-    p_min: float = _num("-", "floor of both diagonal entries of P (in their units)", ge=1e-20,
-                        le=1e-2)
-    p_alpha_max: float = _num("rad^2", "cap of the alpha_f variance", ge=1e-12, le=1.0)
-    p_mu_max: float = _num("-", "cap of the mu variance", ge=1e-12, le=10.0)
-    r_yaw_moment: float = field(default=400.0, metadata={
-        "unit": "N m", "doc": "1-sigma error of Iz r_dot vs the model's yaw moment (sensor "
-        "+ model; force-only measurement, method 'force')", "ge": 1e-3, "le": 1e6})
-    slide_cap: float = field(default=0.0, metadata={
-        "unit": "-", "doc": "|alpha_f| is kept below slide_cap times the Brush full-sliding "
-        "angle atan(3 mu_hat Fz / C) (static front load); 0 disables", "ge": 0.0, "le": 100.0})
-    mu_gate: float = field(default=0.0, metadata={
-        "unit": "-", "doc": "normalised front slip |tan alpha_f| theta(mu_hat) below which the "
-        "update leaves mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
-        "disables", "ge": 0.0, "le": 1.0})
-
-
-def default_ekf_settings() -> EKFSettings:
-    """The EKF's defaults, the packaged ``configs/estimator/ekf.yaml``.
-
-    Another file, by path or packaged name: :func:`frictionlab.settings_files.load_ekf_settings`.
-    """
-    return load_dataclass(resources.files("frictionlab.configs") / "estimator" / "ekf.yaml",
-                          EKFSettings)
 
 
 def memory_names() -> tuple[str, ...]:

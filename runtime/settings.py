@@ -1,14 +1,21 @@
-"""Settings of the integrated estimator (``configs/estimator/*.yaml``).
+"""Settings of the estimators: the integrated estimator's (``configs/estimator/*.yaml``)
+and the EKF's noise settings (``configs/estimator/ekf.yaml``).
 
 Thresholds of the switching logic (Fig. 13, Table 3), filters, RLS forgetting
 factors and the output range.  The paper gives no numbers for any of them; the
-defaults and their reasons are in ``docs/estimator.md``.
+defaults and their reasons are in ``docs/estimator.md`` and ``docs/ekf.md``.
+
+Plain records without CasADi: running a C build needs them, not the symbolic step
+(:mod:`frictionlab.runtime.ekf` re-exports :class:`EKFSettings` and
+:func:`default_ekf_settings`, their earlier home).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from importlib import resources
 
+from frictionlab.io.yaml_files import load_dataclass
 from frictionlab.models.parameters import quantity as _num
 
 
@@ -110,3 +117,46 @@ class EstimatorSettings:
     gate_scale_time: float = field(default=2.0, metadata={
         "unit": "s", "doc": "time constant of the running noise scale", "gt": 0.01,
         "le": 600.0})
+
+
+@dataclass(frozen=True)
+class EKFSettings:
+    """Noise covariances and covariance guards of the EKF (``configs/estimator/ekf.yaml``).
+
+    The reasoning behind the defaults is in ``docs/ekf.md``.
+    """
+
+    q_alpha: float = _num("rad^2/s", "process-noise density of alpha_f (model error of "
+                          "Eq. 36)", ge=1e-15, le=1.0)
+    q_mu: float = _num("1/s", "process-noise density of the mu random walk", ge=1e-15, le=100.0)
+    r_lateral_force: float = _num("N", "1-sigma error of m ay vs Fyf + Fyr (sensor + model)",
+                                  ge=1e-3, le=1e6)
+    r_aligning_moment: float = _num("N m", "1-sigma error of the Eq. 5 aligning-moment sensor "
+                                    "vs 2 tau_a (sensor + model)", ge=1e-3, le=1e5)
+    excitation_ay: float = _num("m/s^2", "R_22 inflation (1 + (excitation_ay/|ay|)^2) at low "
+                                "lateral acceleration; 0 disables", ge=0.0, le=40.0)
+    p0_alpha: float = _num("rad^2", "initial variance of alpha_f", ge=1e-15, le=1.0)
+    p0_mu: float = _num("-", "initial variance of mu", ge=1e-15, le=10.0)
+    p_min: float = _num("-", "floor of both diagonal entries of P (in their units)", ge=1e-20,
+                        le=1e-2)
+    p_alpha_max: float = _num("rad^2", "cap of the alpha_f variance", ge=1e-12, le=1.0)
+    p_mu_max: float = _num("-", "cap of the mu variance", ge=1e-12, le=10.0)
+    r_yaw_moment: float = field(default=400.0, metadata={
+        "unit": "N m", "doc": "1-sigma error of Iz r_dot vs the model's yaw moment (sensor "
+        "+ model; force-only measurement, method 'force')", "ge": 1e-3, "le": 1e6})
+    slide_cap: float = field(default=0.0, metadata={
+        "unit": "-", "doc": "|alpha_f| is kept below slide_cap times the Brush full-sliding "
+        "angle atan(3 mu_hat Fz / C) (static front load); 0 disables", "ge": 0.0, "le": 100.0})
+    mu_gate: float = field(default=0.0, metadata={
+        "unit": "-", "doc": "normalised front slip |tan alpha_f| theta(mu_hat) below which the "
+        "update leaves mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
+        "disables", "ge": 0.0, "le": 1.0})
+
+
+def default_ekf_settings() -> EKFSettings:
+    """The EKF's defaults, the packaged ``configs/estimator/ekf.yaml``.
+
+    Another file, by path or packaged name: :func:`frictionlab.settings_files.load_ekf_settings`.
+    """
+    return load_dataclass(resources.files("frictionlab.configs") / "estimator" / "ekf.yaml",
+                          EKFSettings)

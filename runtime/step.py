@@ -26,19 +26,18 @@ import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import casadi as ca
 import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.models.parameters import ObserverGains, VehicleParameters
-from frictionlab.runtime.ekf import EKFSettings, build_ekf_step, default_ekf_settings
-from frictionlab.runtime.estimator import build_step
 from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import MODES
-from frictionlab.runtime.settings import EstimatorSettings
-from frictionlab.runtime.stability import choose_substeps
+from frictionlab.runtime.settings import EKFSettings, EstimatorSettings, default_ekf_settings
+
+if TYPE_CHECKING:
+    import casadi as ca
 
 STEP_KINDS = ("integrated", "ekf", "ekf_force")
 """The step Functions there are (``kind`` of a :class:`StepSpec` and of a manifest)."""
@@ -134,6 +133,11 @@ class StepInputs:
 
     def build_step(self) -> StepSpec:
         """Build the step Function (CasADi; about 0.1-1 s)."""
+        # here, not at the top: running a C build needs the inputs and their hashes only
+        from frictionlab.runtime.ekf import build_ekf_step
+        from frictionlab.runtime.estimator import build_step
+        from frictionlab.runtime.stability import choose_substeps
+
         if self.kind in EKF_KINDS:
             ekf = build_ekf_step(self.vehicle, self.settings, self.ekf,
                                  measurement=EKF_KINDS[self.kind])

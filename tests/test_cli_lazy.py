@@ -1,6 +1,7 @@
 """The CLI imports only what the command that runs needs (``frictionlab --version`` nothing
-heavy, ``estimate`` not the simulator, the pipeline or matplotlib, ``batch --help`` not
-Dask), checked on ``sys.modules`` of a fresh interpreter rather than by timing."""
+heavy, ``estimate`` not the simulator, the pipeline or matplotlib, nor pandas and Arrow's
+compute functions for a Parquet log, ``batch --help`` not Dask), checked on ``sys.modules``
+of a fresh interpreter rather than by timing."""
 
 from __future__ import annotations
 
@@ -51,17 +52,34 @@ def test_estimate_loads_its_command_only():
         assert absent not in loaded
 
 
-@pytest.mark.slow
-def test_estimate_with_a_reused_c_build_does_not_import_pandas(estimator_lib, simulated,
-                                                               tmp_path):
-    # pyarrow imports pandas (0.5 s) on its first to_numpy, fill_null or pa.scalar call
+@pytest.fixture(scope="module")
+def parquet_estimate(estimator_lib, simulated, tmp_path_factory) -> set[str]:
+    """The modules loaded by ``frictionlab estimate`` of a Parquet log to a Parquet
+    estimate with a reused C build."""
+    tmp = tmp_path_factory.mktemp("lazy")
     _, res = simulated("lateral_excitation")
-    log = write_log({k: np.asarray(v)[:400] for k, v in res.log.items()}, tmp_path / "l.parquet")
-    out = tmp_path / "est.parquet"
+    log = write_log({k: np.asarray(v)[:400] for k, v in res.log.items()}, tmp / "l.parquet")
+    out = tmp / "est.parquet"
     loaded = _modules_after(["estimate", str(log), "--gains", GAINS, "--lib",
                              str(estimator_lib), "--out", str(out)])
     assert out.is_file() and "frictionlab.runtime.native" in loaded
-    assert "pandas" not in _top(loaded)
+    return loaded
+
+
+@pytest.mark.slow
+def test_estimate_of_a_parquet_log_imports_neither_pandas_nor_arrow_compute(parquet_estimate):
+    # pyarrow imports pandas (0.5 s) on its first to_numpy, fill_null or pa.scalar call;
+    # pyarrow.compute and pyarrow.csv (40-70 ms) serve the CSV readers and writers only
+    assert "pandas" not in _top(parquet_estimate)
+    assert not {"pyarrow.compute", "pyarrow.csv"} & parquet_estimate
+
+
+@pytest.mark.slow
+def test_estimate_with_a_reused_c_build_does_not_import_casadi(parquet_estimate):
+    # the C library needs only the configs, their hashes and the manifest: neither CasADi
+    # (50 ms and more) nor the symbolic step's modules
+    assert "casadi" not in _top(parquet_estimate)
+    assert not {"frictionlab.runtime.estimator", "frictionlab.runtime.ekf"} & parquet_estimate
 
 
 def test_batch_help_loads_neither_dask_nor_the_estimator():

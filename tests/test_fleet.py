@@ -28,6 +28,7 @@ from frictionlab.fleet.inputs import expand_logs, log_jobs, partition_name
 from frictionlab.io.writer import write_log
 
 distributed = pytest.importorskip("distributed")
+dask = pytest.importorskip("dask")
 
 METHOD = "lateral"
 """The fleet tests' method: it has no fallback, so the shared ``estimator_lib`` build
@@ -154,6 +155,16 @@ def test_a_fleet_with_two_bad_logs_then_a_rerun_that_skips_what_is_done(
             b["n_samples"], b["mu_hat_median"], b["message"])
     assert {p: p.read_bytes() for p in parts} == parts  # skipped: not rewritten
 
+    # an estimate of the recorded size but other bytes (a power cut before it reached the
+    # disk: estimates are not synced one by one) is not taken as done
+    part = sorted(parts)[0]
+    data = bytearray(parts[part])
+    data[len(data) // 2] ^= 0xFF
+    part.write_bytes(bytes(data))
+    assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
+    assert "1 ok, 17 skipped, 2 failed" in capsys.readouterr().err
+    assert part.read_bytes() == parts[part]  # estimated again: the same estimate
+
     changed = fleet[1][3]  # one log's content changes: that one log is estimated again
     backup = changed.read_bytes()
     try:
@@ -178,15 +189,19 @@ def test_a_worker_killed_mid_run_loses_no_result(fleet, estimator_lib, reference
                                                  tmp_path, capsys):
     from fleet_support import KillOnce
 
+    from frictionlab.fleet.batch import task_sizes
+
+    # the task of the 5th and 6th logs (a task's key ends in its first log's index)
+    assert task_sizes(N_GOOD + 2, 2)[:3] == [2, 2, 2]
     flag = tmp_path / "killed"
     client = distributed.Client(cluster)
     before = set(client.run(os.getpid).values())
-    client.register_plugin(KillOnce(str(flag), 7), name="kill-once")  # the 8th log
+    client.register_plugin(KillOnce(str(flag), 4), name="kill-once")
     try:
         out = tmp_path / "run"
         assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
         assert "18 ok, 0 skipped, 2 failed of 20 logs" in capsys.readouterr().err
-        assert flag.exists()  # a worker did die while running the 8th log
+        assert flag.exists()  # a worker did die while running the task of two logs
         assert int(flag.read_text()) in before
         _assert_equal_to_estimate(out, _rows(out), reference)
         client.wait_for_workers(2, timeout=60)
@@ -196,11 +211,55 @@ def test_a_worker_killed_mid_run_loses_no_result(fleet, estimator_lib, reference
         client.close()
 
 
+@pytest.mark.slow
+def test_the_logs_of_a_task_whose_worker_died_are_retried_one_by_one(
+        fleet, estimator_lib, reference, tmp_path, capsys):
+    from fleet_support import KillOnce
+
+    # no retry of the task itself: without the split, its two logs would be failed
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address="127.0.0.1:0") as cluster, \
+            distributed.Client(cluster) as client:
+        flag = tmp_path / "killed"
+        client.register_plugin(KillOnce(str(flag), 4), name="kill-once")  # logs 4 and 5
+        out = tmp_path / "run"
+        assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
+        assert flag.exists()
+        assert "18 ok, 0 skipped, 2 failed of 20 logs" in capsys.readouterr().err
+        _assert_equal_to_estimate(out, _rows(out), reference)
+
+
+def test_tasks_are_large_while_many_logs_remain_and_single_logs_at_the_end():
+    from frictionlab.fleet.batch import MAX_LOGS_PER_TASK, TAIL_TASKS_PER_THREAD, task_sizes
+
+    for n_logs, threads in ((300, 1), (300, 2), (10_000, 64), (20, 2), (1, 8)):
+        sizes = task_sizes(n_logs, threads)
+        assert sum(sizes) == n_logs and min(sizes) >= 1
+        assert max(sizes) <= MAX_LOGS_PER_TASK
+        assert sizes == sorted(sizes, reverse=True)  # the smallest last
+        tail = TAIL_TASKS_PER_THREAD * threads
+        assert sizes[-min(tail, n_logs):] == [1] * min(tail, n_logs)
+    # 300 logs on two threads: 57 tasks instead of 300, the first 30 of eight logs
+    sizes = task_sizes(300, 2)
+    assert len(sizes) == 57 and sizes[:30] == [MAX_LOGS_PER_TASK] * 30
+    assert task_sizes(300, 2, max_logs=1) == [1] * 300
+    assert task_sizes(0, 2) == []
+
+
 def test_without_dask_the_command_names_the_extra(monkeypatch, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)
     assert main(["batch", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert 'pip install "frictionlab[fleet]"' in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("option", [["--logs-per-task", "0"], ["--workers", "0"]])
+def test_a_count_below_one_is_refused_before_a_cluster_starts(tmp_path, capsys, option):
+    assert main(["batch", str(tmp_path), "--out", str(tmp_path / "out"), *option]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith("must be at least 1") and option[0] in err[-1]
+    assert not (tmp_path / "out").exists()
 
 
 def test_log_arguments_expand_to_files_once_and_never_into_the_output(tmp_path):

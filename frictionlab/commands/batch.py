@@ -57,6 +57,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             "workers need frictionlab installed and must see the log paths")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar on stderr (default: only on a terminal)")
+    p.add_argument("--logs-per-task", type=int, default=8, metavar="N",
+                   help="most logs in one Dask task (default 8: fewer scheduler round trips "
+                        "for short logs; 1: one task per log). A failed task's logs are "
+                        "retried one per task, so a bad log still fails alone")
     p.set_defaults(handler=run)
 
 
@@ -72,11 +76,11 @@ def _dask():
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab batch``; 0 if any log is ``ok`` or ``skipped``, else 1."""
     _dask()
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from frictionlab.config import load_gains, load_vehicle
     from frictionlab.estimate_job import EstimateConfigs
-    from frictionlab.fleet.batch import run_batch
+    from frictionlab.fleet.batch import local_cluster, run_batch
     from frictionlab.fleet.inputs import expand_logs, log_jobs
     from frictionlab.io.channels import load_channel_map
     from frictionlab.io.output_files import (
@@ -88,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise UserInputError(f"--workers {args.workers}: must be at least 1")
+    if args.logs_per_task < 1:
+        raise UserInputError(f"--logs-per-task {args.logs_per_task}: must be at least 1")
     out = Path(args.out)
     refuse_output_is_input(out, (args.channel_map, args.vehicle, args.gains,
                                  args.estimator_config, args.ekf_config, args.lib))
@@ -118,16 +124,13 @@ def run(args: argparse.Namespace) -> int:
                                  f"{len(client.scheduler_info()['workers'])} workers"))
     else:
         n = args.workers or os.cpu_count() or 1
-        # one thread per process: the estimator and the readers hold the GIL in parts;
-        # the scheduler's HTTP server on a free local port (8787 may be another cluster's)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)
+        cluster = local_cluster(n)  # one thread per worker, Dask's sampling off
         client = Client(cluster)
         facts.append(("cluster", f"local, {n} worker process(es)"))
     try:
         outcome = run_batch(jobs, out, configs, client, method=args.method, channel_map=cmap,
-                            progress=args.progress, facts=facts)
+                            progress=args.progress, facts=facts,
+                            max_logs_per_task=args.logs_per_task)
     finally:
         client.close()
         if cluster is not None:

@@ -2,14 +2,17 @@
 
 :func:`run_batch` takes a ``dask.distributed`` client (of a local cluster or an existing
 scheduler), ships the run to the workers (:class:`~frictionlab.fleet.worker.FleetPlugin`),
-submits one task per log and collects each log's summary row as it finishes.  Faults:
+submits the logs as tasks of a few logs each (:func:`task_sizes`) and collects each log's
+summary row as its task finishes.  Faults:
 
 - a log that cannot be estimated fails alone: its row says ``failed`` with the one-line
   error (:func:`frictionlab.fleet.tasks.process_log` never raises for a log);
 - a worker that dies mid-run loses only the logs it was running: Dask's scheduler
-  hands them to another worker (up to ``distributed.scheduler.allowed-failures`` times,
-  default 3, then the log is ``failed`` with that reason); every finished log's
-  estimate is already on disk with its record;
+  hands their task to another worker (up to ``distributed.scheduler.allowed-failures``
+  times, default 3); the logs of a task that failed so are submitted again one task
+  each, so that only the log that kills its workers is ``failed`` (with that reason);
+  every finished log's estimate is already on disk with its record (the task run again
+  finds it);
 - a rerun with the same inputs skips the logs already done (their record's key), so an
   interrupted run resumes.
 """
@@ -26,7 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cloudpickle
-from distributed import as_completed
+import dask
+from distributed import LocalCluster, as_completed
 
 from frictionlab.estimate_job import EstimateConfigs
 from frictionlab.fleet.builds import package_build, prepare_builds
@@ -38,6 +42,66 @@ from frictionlab.fleet.worker import FleetPlugin, run_task
 from frictionlab.io.channels import ChannelMap
 
 log = logging.getLogger(__name__)
+
+MAX_LOGS_PER_TASK = 8
+"""Most logs in one task.  Each task costs the scheduler and the client a few ms of CPU
+(its states, messages, the result); on a local cluster they share the cores with the
+workers, so that one log per task (10-25 ms of work for a 10-s log) kept two workers
+at 1.5-1.6x one (bench/fleet.py, docs/fleet.md "Speed").  Eight logs are still a small
+task: a killed worker loses at most their work."""
+TAIL_TASKS_PER_THREAD = 4
+"""Tasks per worker thread of the logs that remain, below which tasks get smaller (down
+to one log): the workers finish together instead of one of them waiting for another's
+last large task."""
+
+
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+"""Dask settings of a local cluster (:func:`local_cluster`).  Dask's defaults sample each
+worker's stack every 10 ms (the dashboard's profile), check each process's event loop
+every 20 ms and its CPU and memory every 0.5 s: an idle cluster of two workers took 13 %
+of a core (the client and scheduler 4-6 %, each worker 3-5 %), 1-2 % with these, on the
+cores that the workers share with the client and the scheduler."""
+
+
+def local_cluster(n_workers: int) -> LocalCluster:
+    """A local Dask cluster for a fleet run: ``n_workers`` processes of one thread each
+    (the estimator and the readers hold the GIL in parts), with
+    :data:`LOCAL_CLUSTER_CONFIG`, the dashboard on a free local port (8787 may be another
+    cluster's) and Dask's own log messages at ERROR."""
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies keep it for restarted workers
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+
+
+def task_sizes(n_logs: int, n_threads: int, max_logs: int = MAX_LOGS_PER_TASK) -> list[int]:
+    """Logs per task, in submission order (guided self-scheduling).
+
+    Each task takes the remaining logs divided by ``TAIL_TASKS_PER_THREAD * n_threads``,
+    at least one and at most ``max_logs``: large tasks while many logs remain, single
+    logs at the end.
+
+    Parameters
+    ----------
+    n_logs : logs of the run
+    n_threads : worker threads of the cluster (at least one is assumed)
+    max_logs : most logs in a task (1: one task per log)
+
+    Returns
+    -------
+    list of int
+        Sizes summing to ``n_logs``.
+    """
+    per = TAIL_TASKS_PER_THREAD * max(1, n_threads)
+    sizes, left = [], n_logs
+    while left > 0:
+        size = max(1, min(max_logs, left // per))
+        sizes.append(size)
+        left -= size
+    return sizes
 
 
 @dataclass(frozen=True)
@@ -128,8 +192,8 @@ def _gather(client, batch: list) -> list:
 
 def run_batch(jobs: Sequence[LogJob], out: Path, configs: EstimateConfigs, client, *,
               method: str | None = None, channel_map: ChannelMap | None = None,
-              progress: bool | None = None, facts: Sequence[tuple[str, str]] = ()
-              ) -> BatchOutcome:
+              progress: bool | None = None, facts: Sequence[tuple[str, str]] = (),
+              max_logs_per_task: int = MAX_LOGS_PER_TASK) -> BatchOutcome:
     """Estimate every log of ``jobs`` on the cluster of ``client``; write the summary and
     the report into ``out``.
 
@@ -144,6 +208,7 @@ def run_batch(jobs: Sequence[LogJob], out: Path, configs: EstimateConfigs, clien
     channel_map : the loaded channel map, or None
     progress : show the progress bar (None: only on a terminal)
     facts : lines for the report's header (configs, cluster)
+    max_logs_per_task : most logs in one task (:func:`task_sizes`; 1: one task per log)
 
     Raises
     ------
@@ -166,19 +231,37 @@ def run_batch(jobs: Sequence[LogJob], out: Path, configs: EstimateConfigs, clien
     t0, cpu0 = time.perf_counter(), time.process_time()
     setup_s = t0 - t_setup
     try:
-        keys = [f"frictionlab-log-{run_id}-{i}" for i in range(len(jobs))]
-        futures = {f: i for i, f in enumerate(client.map(run_task, list(jobs),
-                                                         [plugin] * len(jobs), key=keys,
-                                                         pure=False))}
-        # the rows of all logs finished meanwhile in one gather (a round trip per worker,
-        # not per log: the client shares the cores with the workers on a small machine)
-        for batch in as_completed(futures).batches():
+        threads = sum(client.nthreads().values())
+        groups, i0 = [], 0
+        for size in task_sizes(len(jobs), threads, max_logs_per_task):
+            groups.append(tuple(range(i0, i0 + size)))
+            i0 += size
+        # a task's key ends in the index of its first log
+        keys = [f"frictionlab-log-{run_id}-{g[0]}" for g in groups]
+        futures = dict(zip(client.map(run_task, [tuple(jobs[i] for i in g) for g in groups],
+                                      [plugin] * len(groups), key=keys, pure=False),
+                           groups, strict=True))
+        pending = as_completed(futures)
+        # the rows of all tasks finished meanwhile in one gather (a round trip per worker,
+        # not per task: the client shares the cores with the workers on a small machine)
+        for batch in pending.batches():
             for fut, result in zip(batch, _gather(client, batch), strict=True):
-                i = futures[fut]
-                row = result if isinstance(result, dict) else _lost(jobs[i], result)
-                rows[i] = row
-                bar.update(row)
+                group = futures.pop(fut)
                 fut.release()
+                if isinstance(result, list):
+                    done_rows = result
+                elif len(group) > 1:  # its workers died: each log again, in a task of its own
+                    for i in group:
+                        single = client.submit(run_task, (jobs[i],), plugin, pure=False,
+                                               key=f"frictionlab-log1-{run_id}-{i}")
+                        futures[single] = (i,)
+                        pending.add(single)
+                    continue
+                else:
+                    done_rows = [_lost(jobs[group[0]], result)]
+                for i, row in zip(group, done_rows, strict=True):
+                    rows[i] = row
+                    bar.update(row)
     finally:
         bar.close()
         with contextlib.suppress(Exception):  # a cluster already gone: nothing to undo

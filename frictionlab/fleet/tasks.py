@@ -9,10 +9,12 @@ A log's estimate goes to ``DIR/estimates/log=<partition>/part-0.parquet``
 estimate``); then the partition's record :data:`RECORD` (JSON, signed: the summary row
 and the log's key) says it is complete.  A rerun skips a log whose record carries the
 same key -- the sha256 of the log's bytes and of the run's key (configs, method,
-channel map, code; :func:`run_key`) -- and whose estimate file is the one recorded;
-anything else is estimated again.  Every file is written atomically; a record is
-written only after its estimate file, so an interrupted task leaves a partition that
-the next run redoes.
+channel map, code; :func:`run_key`) -- and whose estimate file is the one recorded (its
+size and sha256); anything else is estimated again.  Every file is written atomically;
+a record is written only after its estimate file, so an interrupted task leaves a
+partition that the next run redoes.  Neither is synced to the disk one by one (3 ms of a
+25-ms task): a power cut may lose the last partitions written or leave an estimate
+empty, and the sha256 in its record makes the next run redo those.
 """
 
 from __future__ import annotations
@@ -181,10 +183,11 @@ def process_log(job: LogJob, spec: RunSpec, estimators: Estimators, worker: str 
         done = _read_record(folder)
         part = folder / PART
         if (done is not None and done.get("key") == key and part.is_file()
-                and part.stat().st_size == done.get("part_bytes")):
+                and part.stat().st_size == done.get("part_bytes")
+                and file_sha256(part) == done.get("part_sha256")):
             row.update({k: v for k, v in done.items()
-                        if k not in ("key", "part_bytes", "written_by", "log", "partition",
-                                     "run_id")})
+                        if k not in ("key", "part_bytes", "part_sha256", "written_by", "log",
+                                     "partition", "run_id")})
             ours = bool(spec.run_id) and done.get("run_id") == spec.run_id
             row.update(status="ok" if ours else "skipped", worker=worker, message="")
             return row
@@ -195,7 +198,8 @@ def process_log(job: LogJob, spec: RunSpec, estimators: Estimators, worker: str 
             warnings.simplefilter("always")
             outcome = estimate_log(job.path, part, spec.configs, method=spec.method,
                                    channel_map=spec.channel_map, estimators=estimators,
-                                   notify=lambda n: notes.append(f"notice: {_one_line(n)}"))
+                                   notify=lambda n: notes.append(f"notice: {_one_line(n)}"),
+                                   fsync=False)
         notes += [f"warning: {_one_line(w.message)}" for w in caught]
         rejected = outcome.result.rejection_counts()
         if rejected:
@@ -206,9 +210,10 @@ def process_log(job: LogJob, spec: RunSpec, estimators: Estimators, worker: str 
                    notes=" | ".join(dict.fromkeys(notes)), **log_stats(outcome.result))
         row["seconds"] = time.perf_counter() - t0
         record = {k: v for k, v in row.items() if k not in ("worker",)}
-        record.update(part_bytes=part.stat().st_size, run_id=spec.run_id)
-        # no fsync: the estimate file is on disk already (atomic_file synced it), so a
-        # record lost in a crash only makes the next run redo this log
+        record.update(part_bytes=part.stat().st_size, part_sha256=file_sha256(part),
+                      run_id=spec.run_id)
+        # no fsync (nor of the estimate): a record lost in a crash, or one whose estimate
+        # did not reach the disk (its sha256 differs), only makes the next run redo the log
         write_text_atomic(folder / RECORD,
                           json.dumps(sign_json(record, RECORD_KIND), indent=1) + "\n",
                           fsync=False)

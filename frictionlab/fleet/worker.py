@@ -6,8 +6,9 @@ worker), and runs :meth:`FleetPlugin.setup` there: the run's specification is
 unpickled, every shipped C build installed and verified
 (:func:`frictionlab.fleet.builds.install_build`), so that each worker thread loads the
 estimator once and reuses it for all its logs (:class:`frictionlab.estimate_job.Estimators`).
-A task (:func:`run_task`) is one log: it only gets its :class:`~frictionlab.fleet.inputs.LogJob`
-(a few paths) and returns its summary row; the log's data never pass the scheduler.
+A task (:func:`run_task`) is a few logs, estimated one after the other: it only gets their
+:class:`~frictionlab.fleet.inputs.LogJob` (a few paths each) and returns their summary
+rows; the logs' data never pass the scheduler.
 """
 
 from __future__ import annotations
@@ -75,11 +76,13 @@ class FleetPlugin(WorkerPlugin):
             self._all.clear()
 
 
-def run_task(job: LogJob, plugin: str) -> dict:
-    """One log on this worker: its summary row (:func:`frictionlab.fleet.tasks.process_log`)."""
+def run_task(jobs: tuple[LogJob, ...], plugin: str) -> list[dict]:
+    """Logs on this worker, one after the other (one in memory at a time): their summary
+    rows (:func:`frictionlab.fleet.tasks.process_log`, which never raises for a log)."""
     worker = get_worker()
     state: FleetPlugin = worker.plugins[plugin]
     if state.error:
-        return {"log": job.given, "partition": f"log={job.partition}", "status": "failed",
-                "message": state.error, "worker": worker.address}
-    return process_log(job, state.spec, state.estimators(), worker.address)
+        return [{"log": job.given, "partition": f"log={job.partition}", "status": "failed",
+                 "message": state.error, "worker": worker.address} for job in jobs]
+    estimators = state.estimators()
+    return [process_log(job, state.spec, estimators, worker.address) for job in jobs]

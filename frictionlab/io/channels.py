@@ -34,6 +34,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
+
 from frictionlab.io.input_files import excerpt
 from frictionlab.io.yaml_files import ConfigError, load_dataclass
 from frictionlab.models.signals import CANONICAL_COLUMNS, channel
@@ -175,8 +177,19 @@ class ChannelSpec:
         return b + self.offset
 
     def convert(self, raw: Any) -> Any:
-        """Canonical SI values of raw samples: ``raw * gain + bias`` (NaN stays NaN)."""
-        return raw * self.gain + self.bias
+        """Canonical SI values of raw samples: ``raw * gain + bias`` (NaN stays NaN).
+
+        A float64 array in SI already (gain 1, bias 0: every canonical column without a
+        channel map) is returned as it is, not copied; callers do not write into it.
+        """
+        gain, bias = self.gain, self.bias
+        if isinstance(raw, np.ndarray) and raw.dtype == np.float64:
+            if gain == 1.0 and bias == 0.0:
+                return raw
+            out = raw * gain
+            out += bias  # in place: one array of the log's length, not two
+            return out
+        return raw * gain + bias
 
     def describe(self) -> str:
         """One line: ``'VehSpd' [km/h]`` plus scale/offset/ratio when not neutral."""

@@ -32,6 +32,7 @@ Policy (``docs/log-format.md``, "Bad input", is the user-facing description):
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from collections.abc import Iterable, Mapping
@@ -59,6 +60,7 @@ from frictionlab.io.validation import (
     constant_runs,
     first_run,
     format_value,
+    plausible_everywhere,
     spike_mask,
 )
 from frictionlab.models.signals import (
@@ -287,7 +289,8 @@ def _read_table_source(path: Path, cmap: ChannelMap | None, notes: list[str]
             raise LogError(f"source channel {spec.source!r} for {col!r} (channel map "
                            f"{cmap.name}) is not in the file; the file has: {_listed(header)}",
                            path, column=col, located=False)
-    data = read_table(path, [t_spec.source, *(s.source for s in cmap.channels.values())])
+    data = read_table(path, [t_spec.source, *(s.source for s in cmap.channels.values())],
+                      header=header)
     t = t_spec.convert(data[t_spec.source])
     _check_time_column(t, path, "t")
     check_time_base(t, path)
@@ -326,12 +329,21 @@ def _check_time_column(t: np.ndarray, path: Path, name: str) -> None:
         raise LogError(exc.problem, path, column=name, rows=exc.rows) from None
 
 
+def _all_finite(values: np.ndarray) -> bool:
+    """Whether a column has samples and every one is finite, from its minimum and maximum
+    (a NaN or an infinity makes one of them non-finite): two reductions, no mask."""
+    return (values.size > 0 and math.isfinite(float(np.min(values)))
+            and math.isfinite(float(np.max(values))))
+
+
 def _check_values(col: str, spec: ChannelSpec, values: np.ndarray, path: Path,
-                  cmap: ChannelMap) -> None:
+                  cmap: ChannelMap, finite: bool = False) -> None:
+    """Refuse infinite values (unless ``finite``: known to be all finite) and values
+    outside the plausible range, naming the map's source channel."""
     mapped = cmap.source is not None
     via = f" (source {spec.describe()}, channel map {cmap.name})" if mapped else ""
-    inf = np.isinf(values)
-    if inf.any():
+    inf = None if finite else np.isinf(values)
+    if inf is not None and inf.any():
         first, last, total = first_run(inf)
         raise LogError(f"infinite value(s) ({total} in all; a magnitude beyond float64 "
                        f"reads as inf){via}", path, column=col, rows=(first, last))
@@ -368,14 +380,14 @@ def _period(t: np.ndarray) -> float:
 
 def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float,
            on_grid: bool = False, period: float | None = None,
-           grid_resets: np.ndarray | None = None
+           grid_resets: np.ndarray | None = None, finite: bool = False
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One channel onto the grid: ``(values, bridged, hold, reset)``.
 
     `on_grid`: `ts` equals `grid` (the file's own time stamps), which spares the
     searches; `grid_resets` are then the indices after the gaps of `grid`, used when
     every sample of the channel is valid. `period`: the median interval of the valid
-    samples if the caller has it.
+    samples if the caller has it. `finite`: every value of `vs` is known to be finite.
 
     Linear interpolation between consecutive valid samples whose interval is at most
     ``max_bridge + period`` (``period``: the median interval of the valid samples);
@@ -386,8 +398,8 @@ def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float,
     enough to bridge are flagged ``bridged``.
     """
     n = grid.shape[0]
-    valid = np.isfinite(vs)
-    all_valid = bool(valid.all())
+    valid = None if finite else np.isfinite(vs)
+    all_valid = finite or bool(valid.all())
     tv, vv = (ts, vs) if all_valid else (ts[valid], vs[valid])
     bridged = np.zeros(n, dtype=bool)
     reset = np.zeros(n, dtype=bool)
@@ -537,8 +549,13 @@ def load_measurements(
     rejected: dict[str, np.ndarray] = {}
     rejected_values: dict[str, np.ndarray] = {}
     had_nan: set[str] = set()
+    finite: dict[str, bool] = {}  # columns with every sample finite (most of them)
     for col, (t, v) in raw.items():
-        if np.isnan(v).any():
+        if plausible_everywhere(col, v):  # the common case: no gap, spike or bad value
+            finite[col] = True
+            continue
+        finite[col] = _all_finite(v)
+        if not finite[col] and np.isnan(v).any():
             had_nan.add(col)
         spikes = spike_mask(col, v)
         if spikes.any():
@@ -546,8 +563,9 @@ def load_measurements(
             rejected_values[col] = v[spikes]
             v = np.where(spikes, np.nan, v)
             raw[col] = (t, v)
-        _check_values(col, cmap.channels[col], v, path, cmap)
-        if col in needed and not np.isfinite(v).any():
+            finite[col] = False
+        _check_values(col, cmap.channels[col], v, path, cmap, finite[col])
+        if col in needed and not finite[col] and not np.isfinite(v).any():
             raise LogError("no valid sample (every value is missing)", path, column=col)
     findings: list[Finding] = []
     if rejected:
@@ -606,12 +624,15 @@ def load_measurements(
     longest: dict[str, tuple[float, float, float]] = {}
     stuck_notes: dict[str, str] = {}
     for col, (t, v) in raw.items():
-        ok = np.isfinite(v)
-        all_ok = bool(ok.all())
+        all_ok = finite[col]
         n_rejected = int(rejected[col].size) if col in rejected else 0
-        tv, vv = (t, v) if all_ok else (t[ok], v[ok])
+        if all_ok:
+            tv, vv = t, v
+        else:
+            ok = np.isfinite(v)
+            tv, vv = t[ok], v[ok]
         period = grid_period if on_grid and all_ok else _period(tv)
-        values, b, h, r = _align(t, v, grid, bridge, on_grid, period, grid_resets)
+        values, b, h, r = _align(t, v, grid, bridge, on_grid, period, grid_resets, all_ok)
         columns[col] = values
         if col in QUALITY_COLUMNS:
             hold |= h
@@ -672,7 +693,7 @@ def load_measurements(
                          "mu_hat there (low-speed guard, open_loop)")
     for note in notes:
         warnings.warn(f"{path}: {note}", DataQualityWarning, stacklevel=2)
-    log = Log(columns, source=path)
+    log = Log.adopt(columns, source=path)  # arrays made here or the reader's, read-only
     return IngestResult(log, Quality(bridged, hold, reset), tuple(notes), cmap, used_rate,
                         tuple(infos), tuple(findings))
 

@@ -5,6 +5,9 @@ vendor columns, missing cells as NaN) and :func:`log_header`, for ``.csv`` and
 Every problem with a file is reported as a :class:`~frictionlab.io.record.LogError`
 naming the file, the column and the rows concerned; a file is opened only after
 :func:`check_log_path` (a regular file within the size limit).
+
+``pyarrow.compute`` and ``pyarrow.csv`` are imported by the CSV readers that use them:
+a Parquet log needs neither (their import is 40-70 ms of ``frictionlab estimate``).
 """
 
 from __future__ import annotations
@@ -19,8 +22,6 @@ from typing import NoReturn
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
-import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
 from frictionlab.io.input_files import InputFileError, check_log_file
@@ -178,6 +179,8 @@ def _diagnose_csv(path: Path, names: list[str], where: dict[str, int], exc: Exce
 
 def _first_unparsable(values: pa.Array) -> int:
     """Index of the first string that pyarrow cannot cast to float64 (bisection)."""
+    import pyarrow.compute as pc
+
     lo, hi = 0, len(values)
     while hi - lo > 1:
         mid = (lo + hi) // 2
@@ -197,6 +200,8 @@ def _read_csv_strings(path: Path, names: list[str], where: dict[str, int],
     Columns are keyed ``c0, c1, ...`` by position; raises :class:`LogError` for a file
     without data rows or one pyarrow cannot read (diagnosed by :func:`_diagnose_csv`).
     """
+    import pyarrow.csv as pacsv
+
     if not first_line_bytes:
         raise LogError("no data rows (the file has a header only)", path)
     keys = [f"c{i}" for i in range(len(names))]
@@ -221,6 +226,8 @@ def _read_csv_strings(path: Path, names: list[str], where: dict[str, int],
 
 
 def _read_csv(path: Path, uses: tuple[str, ...]) -> tuple[dict[str, np.ndarray], list[str]]:
+    import pyarrow.compute as pc
+
     names, first_line_bytes = _read_csv_header(path)
     where, extras = _classify_header(names, uses, path)
     table, keys = _read_csv_strings(path, names, where, first_line_bytes)
@@ -262,15 +269,27 @@ def _valid(arr: pa.Array) -> np.ndarray:
     return bits[arr.offset:].astype(bool)
 
 
+def _single_array(col: pa.ChunkedArray | pa.Array) -> pa.Array:
+    """The column as one Arrow array: a column of one chunk (a Parquet file of one row
+    group) as that chunk itself, since ``combine_chunks`` copies even a single chunk."""
+    if not isinstance(col, pa.ChunkedArray):
+        return col
+    return col.chunk(0) if col.num_chunks == 1 else col.combine_chunks()
+
+
 def arrow_float64(col: pa.ChunkedArray | pa.Array) -> np.ndarray:
     """A numeric Arrow column as float64 numpy values, nulls as NaN.
 
     Read from the Arrow buffers (shared where there are no nulls; read-only), not by
     ``to_numpy`` or ``fill_null``: pyarrow's first such call imports pandas, 0.5 s of
-    ``frictionlab estimate`` on a 1-hour log that needs none of it.
+    ``frictionlab estimate`` on a 1-hour log that needs none of it.  A float64 column
+    of one chunk is not copied at all.
     """
-    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
-    arr = pc.cast(arr, pa.float64())
+    arr = _single_array(col)
+    if arr.type != pa.float64():
+        import pyarrow.compute as pc
+
+        arr = pc.cast(arr, pa.float64())
     if len(arr) == 0:
         return np.zeros(0)
     values = np.frombuffer(arr.buffers()[1], dtype=np.float64, count=len(arr),
@@ -315,7 +334,7 @@ def _read_parquet_file(
     for name in CANONICAL_COLUMNS:
         if name not in where:
             continue
-        col = table.column(name).combine_chunks()
+        col = _single_array(table.column(name))
         if col.null_count:
             first, last, total = first_run(~_valid(col))
             raise LogError(
@@ -417,7 +436,8 @@ def log_header(path: str | os.PathLike[str]) -> list[str]:
         pfile.close()
 
 
-def read_table(path: str | os.PathLike[str], names: Iterable[str]) -> dict[str, np.ndarray]:
+def read_table(path: str | os.PathLike[str], names: Iterable[str],
+               header: list[str] | None = None) -> dict[str, np.ndarray]:
     """Read named numeric columns of a CSV or Parquet file, keeping missing cells as NaN.
 
     Unlike :func:`read_log`, the column names are free (vendor channel names) and a
@@ -431,6 +451,9 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str]) -> dict[str, 
         A ``.csv`` or ``.parquet`` file.
     names : iterable of str
         Columns to read; each must appear exactly once in the header.
+    header : list of str, optional
+        The file's header (:func:`log_header`) if the caller has read it: the file is
+        then not opened for it again.
 
     Returns
     -------
@@ -446,7 +469,10 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str]) -> dict[str, 
     """
     path = Path(path)
     wanted = list(dict.fromkeys(names))
-    header = log_header(path)
+    if header is None:
+        header = log_header(path)
+    else:
+        check_log_path(path)
     where: dict[str, int] = {}
     for name in wanted:
         hits = [i for i, h in enumerate(header) if h == name]
@@ -463,6 +489,8 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str]) -> dict[str, 
 
 
 def _read_csv_lenient(path: Path, names: list[str], where: dict[str, int]) -> dict[str, np.ndarray]:
+    import pyarrow.compute as pc
+
     _, first_line_bytes = _read_csv_header(path)
     table, keys = _read_csv_strings(path, names, where, first_line_bytes)
     columns: dict[str, np.ndarray] = {}

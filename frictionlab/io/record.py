@@ -140,10 +140,16 @@ def log_format(path: Path) -> str:
 # --------------------------------------------------------------------------- Log
 
 
+class _Adopted(dict):
+    """Columns handed over to a :class:`Log` (:meth:`Log.adopt`): not copied."""
+
+
 def _as_columns(
     mapping: Mapping[str, Any], path: str | os.PathLike[str] | None
 ) -> dict[str, np.ndarray]:
-    """Validate shapes and names; return read-only float64 copies in canonical order."""
+    """Validate shapes and names; return read-only float64 copies in canonical order
+    (the arrays themselves, made read-only, for :meth:`Log.adopt`)."""
+    convert = np.asarray if isinstance(mapping, _Adopted) else np.array
     unknown = [name for name in mapping if name not in CANONICAL_COLUMNS]
     if unknown:
         raise LogError(
@@ -160,7 +166,7 @@ def _as_columns(
         if name not in mapping:
             continue
         try:
-            arr = np.array(mapping[name], dtype=np.float64)
+            arr = convert(mapping[name], dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise LogError(f"cannot convert to float64: {exc}", path, column=name) from None
         if arr.ndim != 1:
@@ -240,6 +246,18 @@ class Log(Mapping[str, np.ndarray]):
             See :class:`Log`.
         """
         return cls(mapping, source=Path(source) if source is not None else None)
+
+    @classmethod
+    def adopt(
+        cls, columns: Mapping[str, np.ndarray], source: str | os.PathLike[str] | None = None
+    ) -> Log:
+        """A log of arrays the caller hands over: checked as by :meth:`from_columns`, but
+        float64 arrays are not copied, only made read-only.
+
+        For a reader that has just made the arrays (a 1-hour 100 Hz log is 17 columns of
+        2.9 MB each); the caller must keep no writable reference to them.
+        """
+        return cls(_Adopted(columns), source=Path(source) if source is not None else None)
 
     # Mapping protocol ----------------------------------------------------------
     def __getitem__(self, name: str) -> np.ndarray:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from frictionlab.io.record import LogError
-from frictionlab.models.signals import CANONICAL_COLUMNS, channel
+from frictionlab.models.signals import CANONICAL_COLUMNS, Channel, channel
 
 __all__ = [
     "MAX_RATE",
@@ -220,10 +220,31 @@ def check_time(t: np.ndarray, path: str | os.PathLike[str] | None = None) -> Non
     )
 
 
+def _finite_in_range(ch: Channel, values: np.ndarray) -> bool:
+    """True if every value is finite and within the plausible range of channel ``ch``.
+
+    Told by the minimum and maximum (two reductions over the column) instead of a mask
+    per bound; a NaN makes both NaN, so a column with missing samples gives False and
+    the caller looks at its values one by one.
+    """
+    if values.size == 0:
+        return False
+    lo, hi = float(np.min(values)), float(np.max(values))
+    return (math.isfinite(lo) and math.isfinite(hi) and ch.plausible_min <= lo
+            and hi <= ch.plausible_max)
+
+
+def plausible_everywhere(name: str, values: np.ndarray) -> bool:
+    """True if every value of channel `name` is finite and within its plausible range:
+    then neither :func:`spike_mask` nor :func:`check_range` finds anything (two
+    reductions over the column answer it)."""
+    return _finite_in_range(channel(name), np.asarray(values, dtype=np.float64))
+
+
 def check_range(name: str, values: np.ndarray, path: str | os.PathLike[str] | None = None) -> None:
     """Reject values outside the channel's plausible range (NaN is ignored here)."""
     ch = channel(name)
-    if not ch.bounded:
+    if not ch.bounded or _finite_in_range(ch, values):
         return
     unit = "" if ch.unit == "-" else f" {ch.unit}"
     hint = f" — {ch.hint}" if ch.hint else ""
@@ -436,6 +457,8 @@ def spike_mask(name: str, values: np.ndarray, max_fraction: float = SPIKE_MAX_FR
     """
     v = np.asarray(values, dtype=np.float64)
     ch = channel(name)
+    if _finite_in_range(ch, v):  # the common case: nothing implausible at all
+        return np.zeros(v.shape, dtype=bool)
     bad = np.isinf(v)
     if ch.bounded:
         bad |= (v > ch.plausible_max) | (v < ch.plausible_min)
@@ -530,10 +553,13 @@ def _amplitude_ratio(num: np.ndarray, den: np.ndarray, mask: np.ndarray
         return math.nan, n
     idx = idx[:: -(-n // CHECK_MAX_SAMPLES)]
     a, b = num[idx], den[idx]
-    bb = float(b @ b)
+    # einsum, not @: numpy's BLAS starts its thread pool on the first dot product
+    # (10-45 ms of a single-log estimate on the loaded 2-core machine of 2026-12-17)
+    bb = float(np.einsum("i,i->", b, b))
     if bb <= 0.0:
         return math.nan, n
-    return math.copysign(math.sqrt(float(a @ a) / bb), float(a @ b)), n
+    return math.copysign(math.sqrt(float(np.einsum("i,i->", a, a)) / bb),
+                         float(np.einsum("i,i->", a, b))), n
 
 
 def check_wheel_speeds(columns: Mapping[str, np.ndarray], wheel_radius: float | None = None
