@@ -298,7 +298,7 @@ def _key():
 
 
 def test_refuses_a_build_for_another_casadi_version(lib, monkeypatch):
-    monkeypatch.setattr(codegen.ca, "__version__", "3.5.5")
+    monkeypatch.setattr(codegen, "_casadi_version", lambda: "3.5.5")
     with pytest.raises(LibraryMismatchError, match="other configs or versions"):
         NativeEstimator(lib, _key())
 
