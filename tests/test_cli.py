@@ -47,6 +47,7 @@ def test_simulate_list(capsys):
         assert name in listed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ext", [".csv", ".parquet"])
 def test_simulate_writes_a_readable_log(tmp_path, ext):
     out = tmp_path / f"d{ext}"
@@ -58,6 +59,7 @@ def test_simulate_writes_a_readable_log(tmp_path, ext):
     assert png.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_unknown_scenario_is_a_clear_usage_error(tmp_path):
     out = subprocess.run(_exe() + ["simulate", "--scenario", "nope", "--out",
                                    str(tmp_path / "x.csv")],
@@ -68,6 +70,7 @@ def test_unknown_scenario_is_a_clear_usage_error(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.slow
 def test_bad_vehicle_config_names_file_and_key(tmp_path):
     bad = tmp_path / "bad.yaml"
     text = (sys.modules["frictionlab.config"].default_vehicle_path().read_text()

@@ -39,6 +39,7 @@ def test_designed_gains_settle_within_5s(mu, capsys):
     assert times["designed"] < T_MAX
 
 
+@pytest.mark.slow
 def test_step_09_to_04_reports_settling(capsys):
     """Step 0.9 -> 0.4 at t = 10 s, a zero crossing of the 0.5 Hz sine (report only)."""
     p = parameter_vector(load_vehicle())

@@ -70,6 +70,7 @@ def _patches(res, mu_hat):
     return patches
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_mu_hat_is_finite_and_in_range(runs, scenario):
     _, est, _, _, _ = runs[scenario]
@@ -153,6 +154,7 @@ def test_jacobians_equal_finite_differences(runs, ekf):
         np.testing.assert_allclose(H, num[1:], rtol=1e-5, atol=1e-4, err_msg=f"H k={k}")
 
 
+@pytest.mark.slow
 def test_preprocessing_equals_the_integrated_estimator(simulated):
     """The EKF's filters (runtime/preprocess.py) are those of the integrated step."""
     veh, s, e = _setup()

@@ -57,6 +57,7 @@ def _arrays(res):
     return meas, flags, sample_intervals(res.log["t"], 0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_c_equals_casadi(ekf_lib, ekf_casadi, simulated, scenario):
     veh, s, e = _setup()

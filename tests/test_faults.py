@@ -56,6 +56,7 @@ def _inject(log: dict, fault: str) -> dict:
     return d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["daily_driving", "lateral_excitation"])
 @pytest.mark.parametrize("fault", list(MARGIN))
 def test_fault_degrades_gracefully(lib, simulated, tmp_path, scenario, fault, capsys):

@@ -96,6 +96,7 @@ def test_csv_loaders_raise_only_log_errors(tmp_path, text, with_header):
             np.testing.assert_array_equal(ingested.log[name], log[name], err_msg=name)
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 @FUZZ
 @given(data=st.binary(max_size=400), suffix=st.sampled_from([".parquet", ".mf4", ".csv"]))
@@ -271,6 +272,7 @@ def estimators(lib):
     c.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("backend", "examples"), [("c", 80), ("casadi", 30)])
 def test_step_is_finite_and_in_range(estimators, backend, examples):
     est = estimators[backend]

@@ -338,6 +338,7 @@ def _steady_state(tire: str):
                          replace(settings, truth=replace(settings.truth, tire=tire)))
 
 
+@pytest.mark.slow
 def test_magic_formula_truth_differs_from_brush_and_is_physical():
     veh, mf = _steady_state("magic_formula")
     _, br = _steady_state("brush")

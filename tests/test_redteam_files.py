@@ -498,6 +498,7 @@ def test_a_failing_run_removes_the_earlier_report_and_names_its_stage(tmp_path, 
     assert "configs/run.yaml" in status["files"] and "notes.txt" not in status["files"]
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_says_so(tmp_path, monkeypatch, capsys):
     import frictionlab.identification.api as id_api
 
@@ -703,6 +704,7 @@ def test_evaluate_json_is_signed_and_an_edited_one_refused(tmp_path, lib, log_cs
     assert "written_by" in json.loads(js.read_text())
 
 
+@pytest.mark.slow
 def test_links_fifos_and_folders_are_never_taken_as_the_tools(tmp_path, capsys):
     own = tmp_path / "own.csv"
     assert main(["simulate", "--scenario", "combined", "--out", str(own)]) == 0
@@ -816,6 +818,7 @@ def test_a_modified_library_is_a_failure_when_loaded_too(lib, tmp_path, log_csv,
     assert main(["codegen", "--gains", GAINS, "--out", str(copy)]) == 1
 
 
+@pytest.mark.slow
 def test_files_the_user_saves_during_a_run_are_not_the_runs(tmp_path, monkeypatch):
     """A run lists exactly what it wrote: a file saved into the folder while it runs, or
     one whose modification time lies in the future, is the user's and survives reruns;
@@ -848,6 +851,7 @@ def test_files_the_user_saves_during_a_run_are_not_the_runs(tmp_path, monkeypatc
     assert edited.exists()
 
 
+@pytest.mark.slow
 def test_sigterm_cleans_up_like_ctrl_c(tmp_path):
     """``kill``/``timeout`` send SIGTERM: the temporary build folder is removed and the
     command exits 143 with one line (a fake compiler that sleeps keeps it busy)."""

@@ -63,6 +63,7 @@ def _glitched(log, name, i, value):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["daily_driving", "lateral_excitation", "wheel_spin",
                                       "combined", "steering_transient", "steady_state"])
 def test_the_gate_rejects_nothing_on_clean_logs(setup, simulated, scenario):

@@ -182,6 +182,7 @@ def test_a_huge_jump_in_t_is_a_gap_not_a_rate(tmp_path, capsys):
     assert "100 " in out and "reset 1" in out
 
 
+@pytest.mark.slow
 def test_a_gap_is_bridged_by_the_estimator(tmp_path, simulated):
     _, sim = simulated("daily_driving")
     cols = {k: np.asarray(v) for k, v in sim.log.items()}
@@ -211,6 +212,7 @@ BILLION_LAUGHS = "".join(
     + [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]\n" for i in range(1, 10)])
 
 
+@pytest.mark.slow
 def test_billion_laughs_is_refused_at_once(tmp_path):
     path = tmp_path / "bomb.yaml"
     path.write_text(BILLION_LAUGHS)
@@ -417,6 +419,7 @@ def test_a_fifo_log_does_not_hang(tmp_path):
     _assert_one_clear_line(out.stderr, "x.csv", "is a FIFO (named pipe)")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs os.mkfifo")
 def test_a_fifo_config_does_not_hang(tmp_path):
     os.mkfifo(tmp_path / "v.yaml")
@@ -449,6 +452,7 @@ def test_a_symlink_to_dev_zero_as_a_log(tmp_path, name):
     _assert_one_clear_line(out.stderr, name, "is a character device")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="needs /dev/zero")
 def test_a_symlink_to_dev_zero_as_a_config_or_map(tmp_path):
     os.symlink("/dev/zero", tmp_path / "z.yaml")

@@ -23,6 +23,7 @@ def lib(estimator_lib):
     return estimator_lib
 
 
+@pytest.mark.slow
 def test_generated_c_compiles_cleanly_as_c99(lib, tmp_path):
     cc = find_compiler()
     for src in ("frictionlab_estimator_step.c", "frictionlab_estimator_batch.c"):
@@ -60,6 +61,7 @@ def test_the_c_program_of_the_docs_runs(lib, tmp_path):
     assert "mode 2" in out  # 0.5 % driven slip, straight: the small-slip RLS
 
 
+@pytest.mark.slow
 def test_estimate_cli_writes_the_pinned_file(lib, tmp_path):
     log = tmp_path / "d.csv"
     assert main(["simulate", "--scenario", "lateral_excitation", "--out", str(log)]) == 0
