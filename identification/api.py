@@ -216,9 +216,10 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                 points.append(StiffnessPoint(mu=round(kf.plot_data["mu"], 6), K=est.value))
                 point_logs.append(names[i])
             merged, k_sources = _merge_map(veh, points, settings, point_logs)
-            if curve != "brush" and BASE_SOURCE in k_sources:
+            base_curve = base.longitudinal.stiffness_curve
+            if curve != base_curve and BASE_SOURCE in k_sources:
                 loud.append(f"the K(mu) map mixes {curve} points identified here with base "
-                            f"points of the Brush curve (mu "
+                            f"points of the {base_curve} curve (mu "
                             + ", ".join(f"{p.mu:g}" for p, src in zip(merged, k_sources,
                                                                       strict=True)
                                         if src == BASE_SOURCE)

@@ -631,7 +631,10 @@ def fit_lateral_tire(d: TireData, veh: VehicleParameters, settings: Identificati
     pooled = float(np.sqrt(0.5 * (resid["Ff"] ** 2 + resid["Fr"] ** 2)))
     brush_rms = float(np.sqrt(0.5 * (brush.residual_rms["Ff"] ** 2
                                      + brush.residual_rms["Fr"] ** 2)))
-    wins = bool(pooled < (1.0 - LATERAL_TIRE_MARGIN) * brush_rms)
+    # an unconverged fit (iteration limit) is no evidence for the family, however small
+    # its residual
+    wins = bool(sol.success and brush.success
+                and pooled < (1.0 - LATERAL_TIRE_MARGIN) * brush_rms)
     seg_sorted = d.seg_id[order]
     ranges = []
     for k in range(2):

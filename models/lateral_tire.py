@@ -50,6 +50,7 @@ import math
 
 import casadi as ca
 
+from frictionlab.errors import UserInputError
 from frictionlab.models.casadi_ops import safe_tan
 
 LOAD_FLOOR = 1e-3
@@ -84,11 +85,11 @@ def peak_normalised_slip(C: float, E: float) -> float:  # noqa: N803
 
     Raises
     ------
-    ValueError
+    UserInputError
         If ``C`` is not in (1, 2) or ``E >= 1`` (no finite peak).
     """
     if not 1.0 < C < 2.0 or not E < 1.0:
-        raise ValueError(f"similarity curve needs 1 < C < 2 and E < 1, got C={C}, E={E}")
+        raise UserInputError(f"similarity curve needs 1 < C < 2 and E < 1, got C={C}, E={E}")
     target = math.tan(math.pi / (2.0 * C))
 
     def gap(u: float) -> float:
@@ -179,14 +180,14 @@ def trail_slope(Ct: float, C: float, E: float) -> float:  # noqa: N803
 
     Raises
     ------
-    ValueError
+    UserInputError
         If ``Ct`` is not in (1, 2) (no zero crossing, or a second one) or the force curve
         has no finite peak.
     """
     if isinstance(Ct, (ca.SX, ca.MX)):  # a decision variable of the fit: bounds elsewhere
         return ca.tan(math.pi / (2.0 * Ct)) / peak_normalised_slip(C, E)
     if not 1.0 < Ct < 2.0:
-        raise ValueError(f"similarity trail needs 1 < Ct < 2, got Ct={Ct}")
+        raise UserInputError(f"similarity trail needs 1 < Ct < 2, got Ct={Ct}")
     return math.tan(math.pi / (2.0 * Ct)) / peak_normalised_slip(C, E)
 
 

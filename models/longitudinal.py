@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from frictionlab.errors import UserInputError
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.casadi_ops import safe_speed
 from frictionlab.models.parameters import GRAVITY
@@ -157,7 +158,8 @@ def longitudinal_tire_force(kappa, mu, Fz, K, Fz_ref, curve: str = "brush"):  # 
         return brush_combined_slip(kappa, 0.0, mu, Fz, 1.0, 1.0, K)[0]
     if curve == "magic_formula":
         return similarity_longitudinal_force(kappa, mu, Fz, K, Fz_ref)
-    raise ValueError(f"unknown stiffness curve {curve!r}; expected one of {STIFFNESS_CURVES}")
+    raise UserInputError(f"unknown stiffness curve {curve!r}; expected one of "
+                         f"{STIFFNESS_CURVES}")
 
 
 def stiffness_secant(kappa, mu, Fz, K, curve: str = "brush"):  # noqa: N803

@@ -95,7 +95,8 @@ LATERAL_TIRE_FAMILIES = ("similarity",)
 
 @dataclass(frozen=True)
 class LateralTireParameters:
-    """Optional lateral tire of the force-only EKF: per-axle stiffness and curve shape
+    """Optional lateral tire of the EKF steps: per-axle stiffness and curve shape (the
+    force-only EKF; the Eq. 5 EKF too when it has a trail)
     (:mod:`frictionlab.models.lateral_tire`; the Brush ``tire`` stays for everything else)."""
 
     family: str = field(metadata={"doc": "lateral tire family: 'similarity' (mu-scaled "
@@ -148,7 +149,7 @@ class VehicleParameters:
     steering: SteeringParameters = field(metadata={"doc": "steering system (Eq. 5)"})
     longitudinal: LongitudinalParameters = field(metadata={"doc": "longitudinal (Eqs. 27-33)"})
     lateral_tire: LateralTireParameters | None = field(default=None, metadata={
-        "doc": "optional: per-axle lateral tire of the force-only EKF (written by identify "
+        "doc": "optional: per-axle lateral tire of the EKF steps (written by identify "
                "when it fits better than the Brush); absent: the Brush tire everywhere"})
 
     def cross_field_problems(self) -> list[tuple[str, str]]:

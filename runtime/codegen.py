@@ -38,6 +38,7 @@ import shutil
 import subprocess
 import time
 from dataclasses import dataclass, fields
+from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _dist_version
 from pathlib import Path
 
@@ -86,8 +87,15 @@ def _version() -> str:
 
 
 def _casadi_version() -> str:
-    """CasADi's version without importing it (a reused build needs no CasADi)."""
-    return _dist_version("casadi")
+    """CasADi's version without importing it (a reused build needs no CasADi); the
+    module's own version when no distribution metadata says it (a source build on the
+    path)."""
+    try:
+        return _dist_version("casadi")
+    except PackageNotFoundError:
+        import casadi
+
+        return casadi.__version__
 
 
 def code_fingerprint() -> str:

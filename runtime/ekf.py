@@ -135,13 +135,15 @@ class EKFStep:
 
 def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
                  speeds=(5.0, 10.0, 20.0, 40.0), n_alpha: int = 15,
-                 n_mu: int = 8) -> tuple[int, float, float]:
+                 n_mu: int = 8, lateral_tire: bool = False) -> tuple[int, float, float]:
     """RK4 sub-steps of the EKF prediction from its own Jacobian and the filter poles.
 
     The prediction integrates only the open-loop model (the correction is discrete), so
     the stiffest continuous poles are ``df/dalpha_f`` (Eq. 36) over a grid of slip
     angles, friction, speed (from ``min_speed``) and yaw rate, and the SVF natural
-    frequency ``wn``.
+    frequency ``wn``.  ``lateral_tire``: the step integrates ``veh.lateral_tire`` (the
+    force-only step, or the Eq. 5 step with a trail), whose poles then count too; a
+    step on the Brush keeps the Brush's count whatever the vehicle file holds.
 
     Returns
     -------
@@ -161,9 +163,10 @@ def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
     P = operating_grid(veh, settings, (settings.min_speed, *speeds), n_alpha, n_mu)  # noqa: N806
     lam_model = float(np.max(np.abs(np.asarray(fn.map(P.shape[1])(*[P[i:i + 1]
                                                                      for i in range(4)])))))
-    if veh.lateral_tire is not None:
-        # the force-only step integrates the lateral tire's Eq. 36 (other axle stiffnesses):
-        # one sub-step count safe for both models
+    lam_brush = lam_model
+    if lateral_tire and veh.lateral_tire is not None:
+        # the step integrates the lateral tire's Eq. 36 (other axle stiffnesses): one
+        # sub-step count safe for both models
         f_lt, _ = force_only_model(x, th, vx, r, 0.0, 0.0, WheelInputs((0.0,) * 4, loads), veh)
         fn_lt = ca.Function("dfdx_lt", [x, th, vx, r], [ca.jacobian(f_lt, x)])
         lam_model = max(lam_model, float(np.max(np.abs(np.asarray(
@@ -174,7 +177,9 @@ def ekf_substeps(veh: VehicleParameters, settings: EstimatorSettings,
         source = f"filter_bandwidth = {settings.filter_bandwidth:g} Hz"
         remedy = "lower filter_bandwidth"
     else:
-        source = ("the EKF model's df/dalpha_f (Eq. 36: tire.cp, tire.l, mass and "
+        which = ("lateral_tire.C_alpha_front, lateral_tire.C_alpha_rear"
+                 if lam_model > lam_brush else "tire.cp, tire.l")
+        source = (f"the EKF model's df/dalpha_f (Eq. 36: {which}, mass and "
                   f"min_speed = {settings.min_speed:g} m/s)")
         remedy = "raise min_speed"
     n_sub = substep_count(lam_model if not math.isfinite(lam_model) else lam, source, remedy,
@@ -214,7 +219,11 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
         raise UserInputError(f"unknown EKF measurement {measurement!r}; expected one of "
                              f"{list(MEASUREMENTS)}")
     cfg = settings
-    n_auto, lam, _ = ekf_substeps(veh, cfg)
+    # the vehicle's lateral tire (if any) serves the force-only step, and the Eq. 5 step
+    # only when it has a trail: without one it has no aligning moment to compare with
+    lt = veh.lateral_tire
+    lat_tire = lt is not None and (measurement == "yaw_moment" or lt.has_trail)
+    n_auto, lam, _ = ekf_substeps(veh, cfg, lateral_tire=lat_tire)
     n_sub = n_auto if n_sub is None else int(n_sub)
     if n_sub < 1:
         raise UserInputError(f"n_sub must be >= 1, got {n_sub}")
@@ -232,10 +241,6 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     m_, f_ = clipped_inputs(meas_s, flags_s)
     wheels, _ = wheel_inputs(veh, cfg, m_, f_["has_wheel_speeds"])
     has_dd = f_["has_delta_dot"]
-    # the vehicle's lateral tire (if any) serves the force-only step, and the Eq. 5 step
-    # only when it has a trail: without one it has no aligning moment to compare with
-    lt = veh.lateral_tire
-    lat_tire = lt is not None and (measurement == "yaw_moment" or lt.has_trail)
     if measurement == "aligning_moment":
         plant = aligning_moment_model  # lateral_model's expressions without a trail
     else:

@@ -33,8 +33,11 @@ the branch cannot use: outside the lateral mode the Eq. 16 gain, its Jacobians a
 observer's measurement model (mu is held, so its RK4 stages are one value); outside the
 small-slip mode the K(mu) secants; while held the plant itself.  The observer's slip
 angle evolves in every valid mode (Eq. 37), so the plant's RK4 stays in every branch
-but ``held``.  Outputs equal those of the unswitched algorithm exactly
-(``tests/test_step_branches.py``; docs/deploy.md, "Speed of the step").
+but ``held``.  Each branch equals ``general`` on the samples it serves
+(``tests/test_step_branches.py``, tolerance 0); the switched step's outputs equalled the
+unswitched step's bit for bit on 13 logs x 4 configs when it was introduced (a one-off
+comparison, docs/deploy.md, "Speed of the step"); ``tests/test_runtime.py`` keeps the
+estimates' physics.
 """
 
 from __future__ import annotations

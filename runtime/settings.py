@@ -146,10 +146,12 @@ class EKFSettings:
         "+ model; force-only measurement, method 'force')", "ge": 1e-3, "le": 1e6})
     slide_cap: float = field(default=0.0, metadata={
         "unit": "-", "doc": "|alpha_f| is kept below slide_cap times the Brush full-sliding "
-        "angle atan(3 mu_hat Fz / C) (static front load); 0 disables", "ge": 0.0, "le": 100.0})
+        "angle atan(3 mu_hat Fz / C) (static front load; with the vehicle's lateral_tire its "
+        "force-peak angle); 0 disables", "ge": 0.0, "le": 100.0})
     mu_gate: float = field(default=0.0, metadata={
-        "unit": "-", "doc": "normalised front slip |tan alpha_f| theta(mu_hat) below which the "
-        "update leaves mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
+        "unit": "-", "doc": "normalised front slip |tan alpha_f| theta(mu_hat) (with the "
+        "lateral_tire: tan alpha_f / tan of its peak angle) below which the update leaves "
+        "mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
         "disables", "ge": 0.0, "le": 1.0})
 
 

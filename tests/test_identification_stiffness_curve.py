@@ -19,6 +19,7 @@ import pytest
 from scipy.optimize import brentq
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
+from frictionlab.errors import UserInputError
 from frictionlab.identification.api import _pooled_rms
 from frictionlab.identification.longitudinal import fit_stiffness
 from frictionlab.identification.preprocess import wheel_loads
@@ -73,7 +74,7 @@ def test_brush_branch_is_eq34_at_zero_slip_angle():
         ref = float(brush_combined_slip(k, 0.0, MU, FZ, 1.25e6, 0.085, K)[0])
         assert float(longitudinal_tire_force(k, MU, FZ, K, FZ, "brush")) == pytest.approx(
             ref, rel=1e-12)
-    with pytest.raises(ValueError, match="unknown stiffness curve"):
+    with pytest.raises(UserInputError, match="unknown stiffness curve"):
         longitudinal_tire_force(0.01, MU, FZ, K, FZ, "pacejka")
 
 

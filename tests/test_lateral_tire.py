@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from frictionlab.config import load_dataclass, load_vehicle, resolve_config
+from frictionlab.errors import UserInputError
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.tire import (
     LATERAL_TIRE_SHAPE,
@@ -81,7 +82,7 @@ def test_force_is_odd_and_opposes_the_slip_angle():
 
 
 def test_peak_needs_a_shape_factor_above_one():
-    with pytest.raises(ValueError, match="1 < C < 2"):
+    with pytest.raises(UserInputError, match="1 < C < 2"):
         peak_normalised_slip(1.0, 0.0)
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from frictionlab.config import ConfigError, load_dataclass, load_vehicle, resolve_config
+from frictionlab.errors import UserInputError
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.tire import (
     LATERAL_TIRE_SHAPE,
@@ -127,8 +128,8 @@ def test_derivatives_match_central_differences():
 
 
 def test_trail_slope_needs_ct_in_its_domain():
-    """Ct outside (1, 2) has no single zero crossing: ValueError naming Ct."""
-    with pytest.raises(ValueError, match="1 < Ct < 2"):
+    """Ct outside (1, 2) has no single zero crossing: an error naming Ct."""
+    with pytest.raises(UserInputError, match="1 < Ct < 2"):
         trail_slope(1.0, C, E)
 
 
@@ -220,6 +221,20 @@ def test_ekf_step_without_a_trail_is_unchanged():
         assert np.array_equal(mem_b, mem_s) and np.array_equal(out_b, out_s)
         differs |= not np.array_equal(out_b, out_t)
     assert differs
+
+
+def test_a_stiff_lateral_tire_without_a_trail_leaves_the_brush_ekf_sub_steps_alone():
+    """The Eq. 5 EKF without a trail integrates the Brush: a lateral_tire block much stiffer
+    than the Brush (its pole above the filter's) must not change its sub-step count; the
+    force-only step, which integrates the block, counts its pole."""
+    from frictionlab.runtime.ekf import build_ekf_step, default_ekf_settings
+    from frictionlab.settings_files import load_estimator_settings
+    settings, ekf = load_estimator_settings(None), default_ekf_settings()
+    stiff = replace(VEH, lateral_tire=replace(LT, C_alpha_front=3e5, C_alpha_rear=3e5))
+    base = build_ekf_step(VEH, settings, ekf)
+    assert build_ekf_step(stiff, settings, ekf).n_sub == base.n_sub
+    force_base = build_ekf_step(VEH, settings, ekf, measurement="yaw_moment")
+    assert build_ekf_step(stiff, settings, ekf, measurement="yaw_moment").n_sub > force_base.n_sub
 
 
 # ---- identification ---------------------------------------------------------------------

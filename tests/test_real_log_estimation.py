@@ -10,7 +10,7 @@ rear (``test_the_front_axle_is_softer_than_the_one_shared_tire``), which one Bru
 cannot express; ``identify`` now writes a per-axle similarity ``lateral_tire`` (residual
 326 N against the Brush's 565 N) and the force-only EKF uses it (0.651 deg before).  Its
 curve shape C = 1.65 is fixed, not identified (this log cannot tell C apart): with C = 1.3
-the RMSE was 0.76 deg in a scratch fit, so the margin rests on that choice.
+through the same route the RMSE is 0.875 deg, so the margin rests on that choice.
 """
 
 from __future__ import annotations

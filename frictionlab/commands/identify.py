@@ -20,7 +20,8 @@ from frictionlab.messages import command_messages, format_quantity, warning
 
 GROUP_USES = {"tire": ("tire_identification",),
               # without tau_a_ref the steering fit computes the aligning moment from the
-              # Brush model (Eq. 4) on vx, vy_ref, r, ay and delta: the tire fit's channels
+              # Brush model (Eq. 4) on vx, vy_ref, r, ay and delta, the tire fit's channels;
+              # they are checked for every steering log (stricter than needed with tau_a_ref)
               "steering": ("steering_identification", "tire_identification"),
               "longitudinal": ("longitudinal",)}
 """``--only`` group -> the log uses (:data:`frictionlab.models.signals.REQUIREMENTS`)

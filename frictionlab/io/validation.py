@@ -354,7 +354,8 @@ AY_RATIO_RANGE = (0.35, 2.5)
 vx r, measured 0.47 (Brush truth, lateral excitation), 0.57 (steering chirp), 0.80-1.0
 (Magic-Formula truth), 1.02 on the Stanford track log; a median of the sample ratios fell
 to 0.32-0.37 on the first two and refused them as km/h. km/h (1/3.6 on a steady log), g
-(1/9.81), deg/s (1/57.3) and a sign flip fall out; mph (1/2.24) only on steady logs."""
+(1/9.81), deg/s (1/57.3) and a sign flip fall out; mph (1/2.24) does not (the wheel-speed
+check catches it)."""
 
 WHEELBASE_RANGE = (2.0, 4.0)
 """Plausible wheelbase of a car [m], when the vehicle's is not given."""
