@@ -16,13 +16,13 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 import pytest
+from lateral_tire_support import axle_samples
 
 from frictionlab.config import ConfigError, load_dataclass, load_vehicle, resolve_config
 from frictionlab.errors import UserInputError
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.tire import (
     LATERAL_TIRE_SHAPE,
-    WHEELS,
     TireData,
     fit_lateral_tire,
     fit_lateral_trail,
@@ -243,21 +243,9 @@ def _settings() -> IdentificationSettings:
 
 
 def _moment_data(seed: int = 5, alpha_max_deg: float = 6.0) -> TireData:
-    """Steady-state samples of 16 segments (both directions) up to alpha_max_deg front slip,
-    static loads, pure slip, mu_ref 0.9; forces and moment filled by the caller."""
-    rng = np.random.default_rng(seed)
-    levels = np.linspace(0.1, 1.0, 8) * math.radians(alpha_max_deg)
-    a_f = np.concatenate([np.full(15, a) + rng.normal(0.0, 2e-4, 15) for a in levels])
-    a_f = np.concatenate([a_f, -a_f])
-    n = a_f.size
-    z = np.zeros(n)
-    return TireData(alpha={"fl": a_f, "fr": a_f, "rl": 0.9 * a_f, "rr": 0.9 * a_f},
-                    Fz={"fl": z + VEH.Fz_front, "fr": z + VEH.Fz_front,
-                        "rl": z + VEH.Fz_rear, "rr": z + VEH.Fz_rear},
-                    kappa={w: z for w in WHEELS}, delta=z + 0.02, Ff=z, Fr=z, tau=z,
-                    tau_source="tau_a_ref", mu_ref=z + 0.9,
-                    seg_id=np.repeat(np.arange(16), 15), n_segments=16, combined=False,
-                    slip_cov={w: np.zeros((3, n)) for w in WHEELS}, slip_noise={})
+    """Steady-state samples up to alpha_max_deg front slip, mu_ref 0.9, with a moment
+    column (forces and moment zero, filled by the caller)."""
+    return axle_samples(VEH, seed, alpha_max_deg, mu_ref=0.9, with_moment=True)
 
 
 @pytest.mark.slow
