@@ -14,6 +14,7 @@ Only the module of the command that runs is imported: the others are registered 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import importlib.util
 import logging
@@ -112,6 +113,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def console() -> int:
+    """The ``frictionlab`` console script: :func:`main`, then :func:`gc.freeze`.
+
+    Freezing moves every object the command leaves into the permanent generation, so
+    the interpreter's last garbage collection at exit skips them: about 0.1 s after a
+    1-hour log (0.86-0.95 s -> 0.81-0.83 s wall through the CLI), as much as skipping the
+    interpreter's clean-up (``os._exit``) would save, with every ``atexit`` handler and
+    file close still run.  ``main`` itself stays free of it (tests call it in-process).
+    """
+    code = main()
+    gc.freeze()
+    return code
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM (``kill``, ``timeout``, a CI cancel), raised like Ctrl-C so that every
     clean-up path (temporary files, the run status) runs; exit code 143."""
@@ -131,4 +146,4 @@ def _on_sigterm_raise():
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(console())

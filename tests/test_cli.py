@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from frictionlab.cli import main
+from frictionlab.cli import console, main
 from frictionlab.config import resolve_config
 from frictionlab.logs import read_log
 
@@ -32,6 +32,21 @@ def test_version():
     out = subprocess.run(_exe() + ["--version"], capture_output=True, text=True, check=False)
     assert out.returncode == 0
     assert out.stdout.startswith("frictionlab ")
+
+
+def test_the_console_script_returns_mains_code_and_freezes_what_is_left(
+        monkeypatch, tmp_path, capsys):
+    import gc
+
+    monkeypatch.setattr(sys, "argv", ["frictionlab", "estimate", str(tmp_path / "none.csv"),
+                                      "--out", str(tmp_path / "e.csv")])
+    gc.unfreeze()
+    try:
+        assert console() == 2  # the missing log: a usage error, as main returns it
+        assert gc.get_freeze_count() > 0  # the exit's collection then skips those objects
+    finally:
+        gc.unfreeze()
+    assert "error:" in capsys.readouterr().err
 
 
 def test_no_command_is_a_usage_error(capsys):
