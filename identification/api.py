@@ -270,12 +270,27 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                     if tr_fit.diagnostics["trail"]["written"]:
                         trail = {k: tr_fit.estimate(f"lateral_tire.{k}").value
                                  for k in ("trail_front", "trail_shape_C")}
+                # C_alpha(mu) with the law the K(mu) map shows, if it was identified here
+                n_mu = stiffness_mu_exponent(veh.longitudinal.stiffness_map, k_sources, curve)
+                scaled = {}
+                if n_mu is not None:
+                    try:
+                        mu_fit = lt_fit.estimate("lateral_tire.mu").value
+                    except KeyError:
+                        mu_fit = float(np.mean(d.mu_ref))
+                    scaled = {"stiffness_mu_exponent": n_mu, "stiffness_mu_fit": mu_fit}
+                    notes.append(f"lateral tire C_alpha scaled as (mu / {mu_fit:.3f})^"
+                                 f"{n_mu:.3f}: the log-log slope of the identified "
+                                 "magic_formula K(mu) map")
+                else:
+                    notes.append("lateral tire C_alpha independent of mu (no two identified "
+                                 "magic_formula K(mu) points with a slope in [0, 2])")
                 veh = replace(veh, lateral_tire=LateralTireParameters(
                     family="similarity",
                     C_alpha_front=lt_fit.estimate("lateral_tire.C_alpha_front").value,
                     C_alpha_rear=lt_fit.estimate("lateral_tire.C_alpha_rear").value,
                     shape_C=LATERAL_TIRE_SHAPE[0], curvature_E=LATERAL_TIRE_SHAPE[1],
-                    **trail))
+                    **trail, **scaled))
             else:
                 veh = replace(veh, lateral_tire=None)
 
@@ -313,6 +328,33 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                                 k_sources or tuple(BASE_SOURCE for _ in
                                                    veh.longitudinal.stiffness_map),
                                 curve, curve_rms)
+
+
+def stiffness_mu_exponent(stiffness_map, sources, curve: str) -> float | None:
+    """Friction exponent ``n`` [-] of the lateral tire's ``C_alpha (mu / mu_fit)^n``.
+
+    The least-squares slope of ``ln K`` against ``ln mu`` over the K(mu) map points
+    identified from logs (``sources`` not :data:`BASE_SOURCE`) when the map's ``curve`` is
+    ``"magic_formula"`` (its K is the slope at zero slip, the quantity ``C_alpha`` is) and
+    there are at least two distinct mu; None otherwise, or when the slope is outside
+    ``[0, 2]`` (the key's range).
+
+    Parameters
+    ----------
+    stiffness_map : sequence of :class:`StiffnessPoint` (``mu`` [-], ``K`` [N])
+    sources : source of each point, as ``IdentificationResult.k_sources``
+    curve : tire curve of the map's K values
+    """
+    if curve != "magic_formula":
+        return None
+    pts = [(p.mu, p.K) for p, src in zip(stiffness_map, sources, strict=False)
+           if src != BASE_SOURCE and p.mu > 0.0 and p.K > 0.0]
+    if len({m for m, _ in pts}) < 2:
+        return None
+    x = np.log([m for m, _ in pts])
+    y = np.log([k for _, k in pts])
+    n = float(np.polyfit(x, y, 1)[0])
+    return n if 0.0 <= n <= 2.0 else None
 
 
 def _pooled_rms(fits: list[FitResult]) -> float:

@@ -17,6 +17,7 @@ import numpy as np
 
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.lateral_tire import (
+    cornering_stiffness,
     peak_slip_angle,
     similarity_combined_moment,
     similarity_combined_slip,
@@ -142,21 +143,24 @@ def _lateral_tire_wheel_forces(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
     ``veh.lateral_tire`` (:func:`~frictionlab.models.lateral_tire.similarity_combined_slip`)
     and the K(mu) map's slip stiffness, as :func:`_wheel_forces` does for the Brush.  With
     ``with_moment`` (needs the tire's trail) the front wheels are ``(Fx, Fy, Mz)``
-    (:func:`~frictionlab.models.lateral_tire.similarity_combined_moment`)."""
+    (:func:`~frictionlab.models.lateral_tire.similarity_combined_moment`).  The cornering
+    stiffnesses are :func:`lateral_tire_stiffness` (scaled with mu when the tire has
+    ``stiffness_mu_exponent``; the trail's normalised slip uses the same scaled value)."""
     lt = veh.lateral_tire
     smap = veh.longitudinal.stiffness_map
     C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
     alpha_r = rear_slip_angle(alpha_f, r, vx, delta, veh.a, veh.b)
     C, E = lt.shape_C, lt.curvature_E  # noqa: N806
+    c_front, c_rear = lateral_tire_stiffness(mu, veh)
     k, fz = wheels.kappa, wheels.Fz
     if with_moment:
-        fl, fr = (similarity_combined_moment(k[i], alpha_f, mu, fz[i], lt.C_alpha_front, C,
+        fl, fr = (similarity_combined_moment(k[i], alpha_f, mu, fz[i], c_front, C,
                                              E, C_kappa, lt.trail_front, lt.trail_shape_C)
                   for i in (0, 1))
     else:
-        fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], lt.C_alpha_front, C, E,
+        fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], c_front, C, E,
                                            C_kappa) for i in (0, 1))
-    rl, rr = (similarity_combined_slip(k[i], alpha_r, mu, fz[i], lt.C_alpha_rear, C, E,
+    rl, rr = (similarity_combined_slip(k[i], alpha_r, mu, fz[i], c_rear, C, E,
                                        C_kappa) for i in (2, 3))
     Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
     Fyr = rl[1] + rr[1]  # noqa: N806
@@ -209,6 +213,19 @@ def front_peak_slip_angle(mu, veh: VehicleParameters):
     """Front slip angle of the lateral tire's force peak at the static front load [rad]:
     the similarity counterpart of the Brush full-sliding angle (Eq. 23) for the EKF's slide
     cap (:func:`~frictionlab.models.lateral_tire.peak_slip_angle`; needs
-    ``veh.lateral_tire``)."""
+    ``veh.lateral_tire``), with the same mu-scaled stiffness as the forces."""
     lt = veh.lateral_tire
-    return peak_slip_angle(mu, veh.Fz_front, lt.C_alpha_front, lt.shape_C, lt.curvature_E)
+    c_front, _ = lateral_tire_stiffness(mu, veh)
+    return peak_slip_angle(mu, veh.Fz_front, c_front, lt.shape_C, lt.curvature_E)
+
+
+def lateral_tire_stiffness(mu, veh: VehicleParameters):
+    """Front and rear cornering stiffness of one tire of ``veh.lateral_tire`` at ``mu``
+    [N/rad, N/rad]: ``C_alpha (max(mu, 0.01) / stiffness_mu_fit)^stiffness_mu_exponent``,
+    or the constant ``C_alpha_front``, ``C_alpha_rear`` (the same numbers, no added
+    expression) without the exponent
+    (:func:`~frictionlab.models.lateral_tire.cornering_stiffness`)."""
+    lt = veh.lateral_tire
+    n, mu_fit = lt.stiffness_mu_exponent, lt.stiffness_mu_fit
+    return (cornering_stiffness(lt.C_alpha_front, mu, n, mu_fit),
+            cornering_stiffness(lt.C_alpha_rear, mu, n, mu_fit))

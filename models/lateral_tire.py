@@ -14,7 +14,9 @@ a shape factor ``C`` and a curvature factor ``E`` (Pacejka's similarity method,
 so that ``B C D = C_alpha`` with ``D = mu Fz`` and ``B = C_alpha / (C mu Fz)``: ``g(0) = 0``,
 ``g'(0) = 1``, ``max g = 1`` at :func:`peak_normalised_slip` (for ``1 < C < 2``,
 ``E < 1``), ``g(inf) = sin(C pi / 2)``.  Like the Brush, the slope does not depend on mu and
-the slip at the peak is proportional to ``mu Fz / C_alpha``.
+the slip at the peak is proportional to ``mu Fz / C_alpha``, unless the vehicle file gives
+``stiffness_mu_exponent``: then the callers pass ``C_alpha (mu / mu_fit)^n``
+(:func:`cornering_stiffness`), the Magic-Formula law ``lambda_mu^n`` of the slip stiffness.
 
 Combined slip is the similarity reduction of Eq. 34: with ``sigma_x = kappa/(1+kappa)``,
 ``sigma_y = tan(alpha)/(1+kappa)`` and the normalised slips ``u_x = C_kappa sigma_x /
@@ -58,6 +60,32 @@ LOAD_FLOOR = 1e-3
 
 SLIP_NORM_FLOOR = 1e-20
 """Floor of the squared normalised slip norm [-], keeps d sqrt / d u finite at zero slip."""
+
+
+MU_STIFFNESS_FLOOR = 1e-2
+"""Smallest mu [-] in the friction-scaled cornering stiffness of :func:`cornering_stiffness`."""
+
+
+def cornering_stiffness(C_alpha, mu, exponent: float | None = None,  # noqa: N803
+                        mu_fit: float | None = None):
+    """Cornering stiffness of one tire at the friction ``mu`` [N/rad].
+
+    ``C_alpha (max(mu, mu_floor) / mu_fit)^n`` with ``n = exponent`` and ``mu_floor =``
+    :data:`MU_STIFFNESS_FLOOR`; with ``exponent`` None it is ``C_alpha`` itself (the same
+    object: no expression is added).  ``n = 0.5`` is the Magic-Formula law of
+    ``stiffness_mu_exponent`` in the tire file (slip stiffness scaled by ``lambda_mu^0.5``).
+
+    Parameters
+    ----------
+    C_alpha : cornering stiffness of one tire at ``mu_fit`` [N/rad]
+    mu : friction coefficient [-] (number or CasADi expression)
+    exponent : friction exponent ``n`` [-], or None (stiffness independent of mu)
+    mu_fit : friction at which ``C_alpha`` was identified [-], ``> 0``; needed with
+        ``exponent``
+    """
+    if exponent is None:
+        return C_alpha
+    return C_alpha * (ca.fmax(mu, MU_STIFFNESS_FLOOR) / mu_fit) ** exponent
 
 
 def similarity_shape(u, C, E):  # noqa: N803 - Pacejka's symbols

@@ -117,14 +117,24 @@ class LateralTireParameters:
     trail_shape_C: float | None = field(default=None, metadata={  # noqa: N815
         "unit": "-", "doc": "trail shape factor Ct of t = t0 cos(Ct atan(Bt u)), its zero at "
         "the force peak; needed with trail_front", "gt": 1.0, "lt": 2.0})
+    stiffness_mu_exponent: float | None = field(default=None, metadata={
+        "unit": "-", "doc": "optional: friction exponent n of the cornering stiffness, "
+        "C_alpha(mu) = C_alpha (mu / stiffness_mu_fit)^n (the Magic-Formula lambda_mu^n law); "
+        "absent: C_alpha independent of mu", "ge": 0.0, "le": 2.0})
+    stiffness_mu_fit: float | None = field(default=None, metadata={
+        "unit": "-", "doc": "mu at which C_alpha_front and C_alpha_rear were identified; "
+        "needed with stiffness_mu_exponent", "gt": 0.0, "le": 2.0})
 
     def cross_field_problems(self) -> list[tuple[str, str]]:
-        """The trail needs both of its keys."""
-        if (self.trail_front is None) != (self.trail_shape_C is None):
-            given = "trail_front" if self.trail_front is not None else "trail_shape_C"
-            other = "trail_shape_C" if given == "trail_front" else "trail_front"
-            return [(other, f"missing key: {given} is given, the trail needs both")]
-        return []
+        """The trail needs both of its keys, and so does the friction-scaled stiffness."""
+        problems: list[tuple[str, str]] = []
+        for a, b, what in (("trail_front", "trail_shape_C", "the trail"),
+                           ("stiffness_mu_exponent", "stiffness_mu_fit",
+                            "the friction-scaled stiffness")):
+            if (getattr(self, a) is None) != (getattr(self, b) is None):
+                given, other = (a, b) if getattr(self, a) is not None else (b, a)
+                problems.append((other, f"missing key: {given} is given, {what} needs both"))
+        return problems
 
     @property
     def has_trail(self) -> bool:
