@@ -32,3 +32,15 @@ def axle_samples(veh: VehicleParameters, seed: int = 5, alpha_max_deg: float = 7
                     tau_source="tau_a_ref" if with_moment else "none", mu_ref=z + mu_ref,
                     seg_id=np.repeat(np.arange(16), 15), n_segments=16, combined=False,
                     slip_cov={w: np.zeros((3, n)) for w in WHEELS}, slip_noise={})
+
+
+def vehicle_yaml(tmp_path, extra: str) -> str:
+    """The packaged ``jaguar_s_type`` file with a ``lateral_tire`` block (50 / 52 kN/rad,
+    C 1.65, E 0) and ``extra`` lines of that block appended, written into ``tmp_path``."""
+    from frictionlab.config import resolve_config
+
+    text = resolve_config("jaguar_s_type", "vehicles").read_text()
+    path = tmp_path / "v.yaml"
+    path.write_text(text + "lateral_tire:\n  family: similarity\n  C_alpha_front: 50000.0\n"
+                    "  C_alpha_rear: 52000.0\n  shape_C: 1.65\n  curvature_E: 0.0\n" + extra)
+    return str(path)

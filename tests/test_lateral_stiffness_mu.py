@@ -15,8 +15,9 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 import pytest
+from lateral_tire_support import vehicle_yaml
 
-from frictionlab.config import ConfigError, load_dataclass, load_vehicle, resolve_config
+from frictionlab.config import ConfigError, load_dataclass, load_vehicle
 from frictionlab.identification.api import BASE_SOURCE, stiffness_mu_exponent
 from frictionlab.models.lateral_plant import (
     WheelInputs,
@@ -118,11 +119,7 @@ def test_peak_slip_angle_uses_the_scaled_stiffness():
 
 
 def _vehicle_yaml(tmp_path, extra: str) -> str:
-    text = resolve_config("jaguar_s_type", "vehicles").read_text()
-    path = tmp_path / "v.yaml"
-    path.write_text(text + "lateral_tire:\n  family: similarity\n  C_alpha_front: 50000.0\n"
-                    "  C_alpha_rear: 52000.0\n  shape_C: 1.65\n  curvature_E: 0.0\n" + extra)
-    return str(path)
+    return vehicle_yaml(tmp_path, extra)
 
 
 def test_exponent_keys_are_optional_and_come_in_pairs(tmp_path):

@@ -16,7 +16,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 import pytest
-from lateral_tire_support import axle_samples
+from lateral_tire_support import axle_samples, vehicle_yaml
 
 from frictionlab.config import ConfigError, load_dataclass, load_vehicle, resolve_config
 from frictionlab.errors import UserInputError
@@ -135,11 +135,7 @@ def test_trail_slope_needs_ct_in_its_domain():
 
 # ---- the parameter record ---------------------------------------------------------------
 def _vehicle_yaml(tmp_path, extra: str) -> str:
-    text = resolve_config("jaguar_s_type", "vehicles").read_text()
-    path = tmp_path / "v.yaml"
-    path.write_text(text + "lateral_tire:\n  family: similarity\n  C_alpha_front: 50000.0\n"
-                    "  C_alpha_rear: 52000.0\n  shape_C: 1.65\n  curvature_E: 0.0\n" + extra)
-    return str(path)
+    return vehicle_yaml(tmp_path, extra)
 
 
 def test_trail_keys_are_optional_and_come_in_pairs(tmp_path):
