@@ -624,7 +624,9 @@ def fit_lateral_tire(d: TireData, veh: VehicleParameters, settings: Identificati
                      (ca.DM(d.Fr[order]) - fr_m[order]) / 1000.0)
     prob = LeastSquaresProblem(x, res, max_iter=settings.tire.max_iter, verbose=verbose,
                                name="lateral_tire_fit")
-    sol = prob.solve(x0, lbx, ubx)
+    # an optional fit beside the Brush's: when IPOPT does not converge the Brush is kept
+    # (``wins`` needs ``sol.success``), the identification does not fail
+    sol = prob.solve(x0, lbx, ubx, raise_on_failure=False)
     n = len(d.Ff)
     r_f, r_r = 1000.0 * sol.residuals[:n], 1000.0 * sol.residuals[n:]
     resid = {"Ff": rms(r_f), "Fr": rms(r_r)}
@@ -658,7 +660,9 @@ def fit_lateral_tire(d: TireData, veh: VehicleParameters, settings: Identificati
                                   residual_rms=pooled, **common,
                                   note="the similarity fit's own mu (mu_test_surface is the "
                                        "Brush fit's)"))
-    verdict = "written to the vehicle file" if wins else "not written (the Brush is kept)"
+    verdict = ("written to the vehicle file" if wins else
+               "not written (the Brush is kept" + ("" if sol.success else
+               f"; IPOPT did not converge, status {sol.status}") + ")")
     note = (f"lateral tire family by fit quality: Brush {brush_rms:.1f} N RMS, similarity "
             f"(per-axle C_alpha {cf_v:.0f} / {cr_v:.0f} N/rad per tire, C {shape_c:g}, "
             f"E {curv_e:g}) {pooled:.1f} N RMS; the similarity tire must be "
@@ -739,7 +743,8 @@ def fit_lateral_trail(d: TireData, veh: VehicleParameters, settings: Identificat
     lo, hi = TRAIL_SHAPE_RANGE
     prob = LeastSquaresProblem(x, res, max_iter=settings.tire.max_iter, verbose=verbose,
                                name="lateral_trail_fit")
-    sol = prob.solve(np.array([0.0, 1.5]), np.array([-3.0, lo]), np.array([3.0, hi]))
+    sol = prob.solve(np.array([0.0, 1.5]), np.array([-3.0, lo]), np.array([3.0, hi]),
+                     raise_on_failure=False)  # optional: not written unless converged
     n = len(d.tau)
     seg_sorted = d.seg_id[order]
     ranges = []
@@ -757,7 +762,7 @@ def fit_lateral_trail(d: TireData, veh: VehicleParameters, settings: Identificat
     determined = bool(not at_bound and 2.0 * z * ct_sd < TRAIL_SHAPE_MAX_CI)
     better = bool(resid["tau_a"] < (1.0 - LATERAL_TIRE_MARGIN) * brush_rms)
     chosen = lateral.diagnostics["family"]["chosen"] == "similarity"
-    written = bool(chosen and determined and better)
+    written = bool(sol.success and chosen and determined and better)
     common = {"z": z, "n_samples": n, "n_segments": d.n_segments, "sol": sol}
     ests = (make_estimate("lateral_tire.trail_front", t0_v, t0_v * np.sqrt(cov[0, 0]), "m",
                           residual_rms=resid["tau_a"], **common),
@@ -768,7 +773,9 @@ def fit_lateral_trail(d: TireData, veh: VehicleParameters, settings: Identificat
     if written:
         verdict = "written to the vehicle file"
     else:
-        why = [w for w, bad in (("the Brush is the lateral tire", not chosen),
+        why = [w for w, bad in (("IPOPT did not converge (status " + sol.status + ")",
+                                 not sol.success),
+                                ("the Brush is the lateral tire", not chosen),
                                 ("Ct is not determined by the data", not determined),
                                 ("it does not fit the moment better", not better)) if bad]
         verdict = "not written (" + "; ".join(why) + ")"

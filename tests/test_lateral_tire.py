@@ -197,6 +197,22 @@ def test_fit_recovers_per_axle_stiffness_and_is_chosen():
     assert fam["chosen"] == "similarity" and fam["similarity_rms_N"] < 200.0  # noise 150 N
 
 
+def test_an_unconverged_lateral_tire_fit_keeps_the_brush_and_does_not_fail():
+    """The similarity fit is optional: stopped at its iteration limit (max_iter 1) it
+    returns unconverged, is not chosen whatever its residual, and says why."""
+    settings = _settings()
+    d = _axle_data()
+    c, e = LATERAL_TIRE_SHAPE
+    ff, fr = lateral_tire_model(d, VEH, 36e3, 60e3, c, e, ca.DM(d.mu_ref))
+    d = _with_forces(d, ca.evalf(ff), ca.evalf(fr), 150.0)
+    brush = fit_tire(d, VEH, settings)
+    few = replace(settings, tire=replace(settings.tire, max_iter=1))
+    fit = fit_lateral_tire(d, VEH, few, brush)
+    assert not fit.success
+    assert fit.diagnostics["family"]["chosen"] == "brush"
+    assert any("IPOPT did not converge" in n for n in fit.notes)
+
+
 @pytest.mark.slow
 def test_brush_data_keep_the_brush():
     """Brush axle forces (the Jaguar's tire, 150 N noise): the similarity fit is not 5 %
