@@ -348,3 +348,31 @@ def test_fast_transients_are_not_mistaken_for_a_unit_error(scenario):
     cols["vx"] = cols["vx"] * 3.6
     found = check_yaw(cols, WHEELBASE)
     assert found and found[0].check == "ay against vx*r"
+
+
+def test_the_min_max_shortcut_agrees_with_the_sample_checks():
+    # plausible_everywhere lets clean columns skip the per-sample masks: it must be True
+    # exactly when no sample is infinite, NaN or out of range (then no spike, no range error)
+    from frictionlab.io.validation import check_range, plausible_everywhere
+    from frictionlab.models.signals import channel
+
+    rng = np.random.default_rng(4)
+    for name in ("ay", "vx", "tau_s", "omega_rl", "delta"):
+        ch = channel(name)
+        lo, hi = ch.plausible_min, ch.plausible_max
+        clean = rng.uniform(max(lo, -50.0), min(hi, 50.0), 500)
+        assert plausible_everywhere(name, clean)
+        assert not spike_mask(name, clean).any()
+        for bad in (np.inf, -np.inf, np.nan, hi + (hi - lo), lo - (hi - lo), hi + 1.0):
+            v = clean.copy()
+            v[250] = bad
+            assert not plausible_everywhere(name, v), (name, bad)
+            # the sample path still finds what is there: NaN is missing (bridged
+            # elsewhere), anything else is a spike or, when it is not one (no jump out
+            # and back by half the span), a range error
+            if np.isnan(bad):
+                assert not spike_mask(name, v).any()
+                continue
+            if not spike_mask(name, v)[250]:
+                with pytest.raises(LogError, match=f"{name}.* up to|{name}.* down to"):
+                    check_range(name, v)
