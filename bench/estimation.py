@@ -22,6 +22,7 @@ the JSON).  Measured on the 2-core machine: 276 s for both truths (the default d
 search is about 1-2 min of each); ``--quick`` about 1 min per truth.
 
     python bench/estimation.py [--quick] [--truth brush|magic_formula|both] [--out DIR]
+                               [--estimator-config NAME_OR_PATH]
 """
 
 from __future__ import annotations
@@ -223,7 +224,8 @@ def evaluation_record(ev: Evaluation) -> dict[str, Any]:
             "valid_fraction": _finite(ev.valid_fraction)}
 
 
-def run_truth(tire: str, out_dir: Path, quick: bool) -> dict[str, Any]:
+def run_truth(tire: str, out_dir: Path, quick: bool,
+              estimator_config: str | None = None) -> dict[str, Any]:
     """Run the pipeline for one truth tire into ``out_dir`` and score it.
 
     Parameters
@@ -234,6 +236,9 @@ def run_truth(tire: str, out_dir: Path, quick: bool) -> dict[str, Any]:
         The run folder (created by :func:`run_pipeline` under its folder rules).
     quick : bool
         The quick run settings instead of the default ones.
+    estimator_config : str or None
+        The run's ``estimator_config`` (a packaged name or a path) instead of the run
+        settings' own (e.g. a file with ``lateral_channel: ekf``).
 
     Returns
     -------
@@ -241,6 +246,8 @@ def run_truth(tire: str, out_dir: Path, quick: bool) -> dict[str, Any]:
         The truth's record (``error`` set and the rest missing if the run failed).
     """
     settings = load_run_settings(None, quick)
+    if estimator_config is not None:
+        settings = replace(settings, estimator_config=estimator_config)
     sim = load_simulator_settings()
     sim = replace(sim, truth=replace(sim.truth, tire=tire))
 
@@ -334,6 +341,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None,
                     help="a new folder for the run folders DIR/<truth> (default: a temporary "
                          "directory, removed at the end)")
+    ap.add_argument("--estimator-config", default=None,
+                    help="estimator settings (packaged name or YAML path) instead of the run "
+                         "settings' estimator_config, e.g. one with lateral_channel: ekf")
     args = ap.parse_args(argv)
     tires = TRUTHS if args.truth == "both" else (args.truth,)
     t0 = time.perf_counter()
@@ -341,11 +351,15 @@ def main(argv: list[str] | None = None) -> int:
         parent = Path(args.out) if args.out else Path(tmp)
         if args.out:
             _check_parent(parent, tires)
-        runs = {tire: run_truth(tire, parent / tire, args.quick) for tire in tires}
+        runs = {tire: run_truth(tire, parent / tire, args.quick, args.estimator_config)
+                for tire in tires}
     settings = load_run_settings(None, args.quick)
+    if args.estimator_config is not None:
+        settings = replace(settings, estimator_config=args.estimator_config)
     doc = {
         "benchmark": "estimation", "quick": args.quick,
         "run_settings": "quick" if args.quick else "default",
+        "estimator_config": settings.estimator_config,
         "evaluation_scenarios": list(settings.evaluation_scenarios),
         "methods": list(settings.methods),
         "target_definitions": {

@@ -14,7 +14,9 @@ reuse time of a second one, and ``cli_single_log``: the wall time of the whole c
 ``frictionlab estimate`` on the log as a Parquet file to a Parquet estimate (start-up,
 imports, reading, estimating, writing; target 1.0 s for 1 hour; bytecode cached, and
 also in the environment as it is) and of
-``frictionlab --version`` (target 0.3 s).
+``frictionlab --version`` (target 0.3 s).  ``ekf_lateral_channel``: the C batch of the
+integrated step with ``lateral_channel: ekf`` (runtime/fusion.py) and its time over the
+plain integrated batch, alternating in each round.
 
 Usage: ``python bench/runtime.py [--samples N] [--gains NAME]``
 """
@@ -30,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -230,6 +233,18 @@ def main() -> None:
 
             t_ekf_step = _best(ekf_step, 1) / m * n
             ekf_substeps = ekf.build.manifest["substeps"]["n_sub"]
+        # the integrated step with the EKF as its lateral channel (lateral_channel: ekf),
+        # timed against the plain integrated batch in the same rounds
+        fused_settings = replace(settings, lateral_channel="ekf")
+        t0 = time.perf_counter()
+        with Estimator(veh, gains, fused_settings, "c", build_dir=tmp / "fused") as fused, \
+                Estimator(veh, gains, settings, "c", build_dir=tmp / "build") as plain:
+            fused_build_s = time.perf_counter() - t0
+            fused_rounds = []
+            for _ in range(args.repeat):
+                fused_rounds.append((
+                    _best(lambda: (fused.reset(), fused.run_arrays(meas, flags, dt)), 1),
+                    _best(lambda: (plain.reset(), plain.run_arrays(meas, flags, dt)), 1)))
         ekf_ref = EKFEstimator(veh, settings, ekf_settings, "casadi")
         t_ekf_cas = _best(lambda: (ekf_ref.reset(), ekf_ref.run_arrays(
             meas[:m_cas_n(n)], ekf_flags[:m_cas_n(n)], dt[:m_cas_n(n)])), 1) / m_cas_n(n) * n
@@ -265,6 +280,11 @@ def main() -> None:
     result["ekf"] = {"rk4_substeps": ekf_substeps, "codegen_and_compile_s": ekf_build_s,
                      "c_batch": timing(t_ekf_batch), "ctypes_per_step": timing(t_ekf_step),
                      "casadi_mapaccum": timing(t_ekf_cas)}
+    t_fused = min(r[0] for r in fused_rounds)
+    result["ekf_lateral_channel"] = {
+        "codegen_and_compile_s": fused_build_s, "c_batch": timing(t_fused),
+        "ratio_over_integrated_batch": min(r[0] / r[1] for r in fused_rounds),
+        "rounds_ratio": [r[0] / r[1] for r in fused_rounds]}
     result["targets"] = {
         "batch_ge_3M_samples_per_s": n / t_batch >= 3e6,
         "batch_within_1.2x_of_plain_c": t_batch / t_c <= 1.2,

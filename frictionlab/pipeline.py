@@ -346,6 +346,8 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
     sim = replace(sim, sensors=replace(sim.sensors, seed=settings.seed))
     truth = truth_vehicle(base, settings.truth)
     est_settings = load_estimator_settings(settings.estimator_config)
+    if settings.lateral_channel is not None:
+        est_settings = replace(est_settings, lateral_channel=settings.lateral_channel)
     id_settings = load_dataclass(resolve_config(settings.identification_config,
                                                 "identification"), IdentificationSettings)
     # Two properties of the car that the vehicle file does not hold but a user knows (or
@@ -524,6 +526,7 @@ def _run_stages(base: VehicleParameters, sim: SimulatorSettings, out_dir: Path,
         "python": platform.python_version(), "base_vehicle": base.name,
         "truth_model": truth_model_record(sim),
         "parameters": list(params), "design": design, "summary": summary,
+        "lateral_channel": est_settings.lateral_channel or "observer",
         "throughput": throughput, "timings_s": dict(timings_final),
         "evaluations": {f"{m}/{s}": ev.as_dict() for (m, s), ev in evaluations.items()},
     }

@@ -233,6 +233,10 @@ def _blocks(result, eval_logs, truths, estimates, settings, idres_plots):
         b.append(("img", out / rel, _DESIGN_CAPTIONS.get(Path(rel).stem, Path(rel).stem)))
     # estimates
     b.append(("h2", "3. Estimates vs truth (Figs. 20/22 analogues)"))
+    channel = getattr(settings, "lateral_channel", None) or "the estimator config's"
+    b.append(("p", f"Lateral channel of the integrated estimator: {channel} (run setting "
+              "`lateral_channel`; `ekf`: the EKF on the aligning moment inside the Table 3 "
+              "switching, `observer`: the paper's Eq. 36 observer; docs/estimator.md)."))
     for name, log in eval_logs.items():
         png = _plot_estimates(name, log, truths[name], estimates, methods,
                               out / "plots" / f"estimate_{name}.png")

@@ -38,3 +38,8 @@ class RunSettings:
         "doc": "design grid: the design config's speeds and mu_max ('config'), or spanning "
                "the identification logs as `design --log` does ('logs')",
         "choices": ("config", "logs")})
+    lateral_channel: str | None = field(default=None, metadata={
+        "doc": "estimator of the integrated estimator's lateral mode, overriding the "
+               "estimator config's lateral_channel: 'observer' the paper's Eq. 36 observer, "
+               "'ekf' the EKF inside the same switching; left out: the estimator config's",
+        "choices": ("observer", "ekf")})

@@ -118,6 +118,13 @@ class EstimatorSettings:
         "unit": "s", "doc": "time constant of the running noise scale", "gt": 0.01,
         "le": 600.0})
 
+    # the lateral channel (runtime/fusion.py)
+    lateral_channel: str | None = field(default=None, metadata={
+        "doc": "estimator of the lateral mode: 'observer' the paper's Eq. 36 observer with "
+               "the designed gains, 'ekf' the EKF on the Eq. 5 aligning moment inside the "
+               "same switching (runtime/fusion.py); left out: observer",
+        "choices": ("observer", "ekf")})
+
 
 @dataclass(frozen=True)
 class EKFSettings:

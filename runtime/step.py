@@ -101,8 +101,9 @@ class StepInputs:
     vehicle, gains, settings : the vehicle, observer gains and estimator settings
         (``gains`` is not used by the ``ekf`` step and may be None there)
     kind : ``"integrated"``, ``"ekf"`` or ``"ekf_force"`` (:data:`STEP_KINDS`)
-    ekf : the EKF's noise settings (EKF kinds only; default: the packaged
-        ``estimator/ekf.yaml``); ignored (set to None) for the integrated step
+    ekf : the EKF's noise settings (EKF kinds, and the integrated step with
+        ``lateral_channel: ekf``; default: the packaged ``estimator/ekf.yaml``); ignored
+        (set to None) for the integrated step with the paper's observer
     """
 
     vehicle: VehicleParameters
@@ -115,12 +116,19 @@ class StepInputs:
         if self.kind not in STEP_KINDS:
             raise UserInputError(f"unknown step kind {self.kind!r}; expected one of "
                                  f"{list(STEP_KINDS)}")
-        if self.kind in EKF_KINDS and self.ekf is None:
+        if self.uses_ekf and self.ekf is None:
             object.__setattr__(self, "ekf", default_ekf_settings())
-        elif self.kind not in EKF_KINDS:
+        elif not self.uses_ekf:
             object.__setattr__(self, "ekf", None)
-            if self.gains is None:
-                raise UserInputError("the integrated estimator needs observer gains")
+        if self.kind not in EKF_KINDS and self.gains is None:
+            raise UserInputError("the integrated estimator needs observer gains")
+
+    @property
+    def uses_ekf(self) -> bool:
+        """Whether the step contains the EKF: the EKF kinds, and the integrated step with
+        ``lateral_channel: ekf`` (:mod:`frictionlab.runtime.fusion`)."""
+        return self.kind in EKF_KINDS or (self.kind == "integrated"
+                                          and self.settings.lateral_channel == "ekf")
 
     def hashes(self) -> dict[str, str]:
         """sha256 of each input the step depends on (integrated: vehicle, gains, estimator;
@@ -128,8 +136,11 @@ class StepInputs:
         if self.kind in EKF_KINDS:
             return {"vehicle": content_hash(self.vehicle),
                     "estimator": content_hash(self.settings), "ekf": content_hash(self.ekf)}
-        return {"vehicle": content_hash(self.vehicle), "gains": content_hash(self.gains),
-                "estimator": content_hash(self.settings)}
+        hashes = {"vehicle": content_hash(self.vehicle), "gains": content_hash(self.gains),
+                  "estimator": content_hash(self.settings)}
+        if self.uses_ekf:
+            hashes["ekf"] = content_hash(self.ekf)
+        return hashes
 
     def build_step(self) -> StepSpec:
         """Build the step Function (CasADi; about 0.1-1 s)."""
@@ -148,9 +159,17 @@ class StepInputs:
                             substeps, self, detail=ekf)
         choice = choose_substeps(self.vehicle, self.gains, self.settings)
         step = build_step(self.vehicle, self.gains, self.settings, choice.n_sub)
+        substeps = asdict(choice)
+        if self.uses_ekf:  # lateral_channel: ekf
+            from frictionlab.runtime.fusion import build_fused_step
+
+            ekf = build_ekf_step(self.vehicle, self.settings, self.ekf)
+            step = build_fused_step(step, ekf)
+            substeps.update(ekf_n_sub=int(ekf.n_sub), ekf_lambda_max=float(ekf.lambda_max),
+                            ekf_dt_max=float(ekf.dt_max))
         return StepSpec("integrated", step.function, tuple(step.memory),
                         np.asarray(step.initial_memory, dtype=float), int(step.n_sub),
-                        asdict(choice), self, detail=step)
+                        substeps, self, detail=step)
 
 
 @dataclass(frozen=True, eq=False)

@@ -116,6 +116,11 @@ def test_run_quick_writes_the_run_folder(tmp_path):
         assert (out / artefact).exists(), artefact
     assert set(summary["summary"]) == {"integrated", "lateral", "longitudinal", "ekf"}
     report = (out / "report.md").read_text()
+    # the run settings put the EKF into the integrated estimator's lateral mode: the
+    # build contains it (its settings key the build) and the report says so
+    assert summary["lateral_channel"] == "ekf"
+    assert "ekf" in json.loads((out / "build" / "manifest.json").read_text())["inputs_sha256"]
+    assert "Lateral channel of the integrated estimator: ekf" in report
     html = (out / "report.html").read_text()
     assert "data:image/png;base64," in html and "<img" in html
     # the numbers in the report are the run's own: the integrated estimator's mean error

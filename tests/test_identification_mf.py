@@ -77,3 +77,37 @@ def test_only_the_coast_down_log_says_it_gave_no_k(result):
     """A coast-down log is not expected to give K: a note, not a warning."""
     assert not result.warnings
     assert any(n.startswith("log 5: no longitudinal stiffness K") for n in result.notes)
+
+
+def test_the_ekf_lateral_channel_holds_on_concrete_where_the_observer_settles_low(result):
+    """Identified on the MF truth, run on its ``lateral_excitation`` log (concrete,
+    snow, ice, concrete): with ``lateral_channel: ekf`` the integrated estimator settles
+    within 0.05 on every patch and its slip angle is within 0.3 deg RMS (|ay| > 1 m/s^2),
+    the issue 13 targets; the paper's observer (same vehicle, packaged designed gains)
+    settles more than 0.05 low on concrete (measured 0.135 with run's own designed
+    gains)."""
+    from dataclasses import replace
+
+    from frictionlab.config import load_gains
+    from frictionlab.evaluation import evaluate_patches, sideslip_scores
+    from frictionlab.runtime.api import Estimator
+    from frictionlab.settings_files import load_estimator_settings
+
+    veh = result.vehicle
+    assert veh.lateral_tire is not None and veh.lateral_tire.has_trail
+    log = truth_log("lateral_excitation", seed=3, tire="magic_formula")
+    gains = load_gains("designed_jaguar_s_type")
+    base = load_estimator_settings(None)
+    errors = {}
+    for channel in ("observer", "ekf"):
+        est = Estimator(veh, gains, replace(base, lateral_channel=channel), "casadi")
+        r = est.run(log)
+        patches = evaluate_patches(log["t"], r.mu_hat, log["mu_ref"])
+        errors[channel] = [p.steady_state_error for p in patches]
+        if channel == "ekf":
+            scores = sideslip_scores(log, alpha_f_hat=r.alpha_f_hat, a=veh.a)
+    assert len(errors["ekf"]) == 4
+    assert max(errors["ekf"]) <= 0.05, errors
+    assert np.degrees(scores.alpha_f_rmse_cornering) <= 0.3, scores
+    # the observer's miss on concrete is what the EKF channel is for
+    assert max(errors["observer"][0], errors["observer"][3]) > 0.05, errors

@@ -17,4 +17,5 @@ methods: [integrated, lateral, longitudinal, ekf]
 design_config: default
 identification_config: default
 estimator_config: default
+lateral_channel: ekf          # the EKF as the lateral mode's estimator (docs/estimator.md, "Lateral channel")
 seed: 11

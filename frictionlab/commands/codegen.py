@@ -33,8 +33,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "integrated, lateral and longitudinal "
                         "all build the integrated estimator (the method is a run-time flag)")
     p.add_argument("--ekf-config", default=None,
-                   help="EKF noise YAML for --method ekf/force (default: packaged "
-                        "estimator/ekf)")
+                   help="EKF noise YAML for --method ekf/force and for an integrated step "
+                        "with lateral_channel: ekf (default: packaged estimator/ekf)")
     p.add_argument("--out", required=True,
                    help="build folder: new, empty, or an earlier frictionlab build")
     p.set_defaults(handler=run)
@@ -44,7 +44,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Execute ``frictionlab codegen``."""
     kind = step_kind(args.method)
-    ekf = load_ekf_settings(args.ekf_config) if kind in EKF_KINDS else None
+    # the integrated step reads it too with lateral_channel: ekf (StepInputs drops it
+    # where no EKF is built)
+    ekf = (load_ekf_settings(args.ekf_config)
+           if kind in EKF_KINDS or args.ekf_config is not None else None)
     gains = load_gains(args.gains) if kind == "integrated" else None
     inputs = BuildInputs(load_vehicle(args.vehicle), gains,
                          load_estimator_settings(args.estimator_config), kind, ekf)

@@ -36,8 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "tau_s, tau_m, integrated and ekf run force (said on stderr). The "
                         "EKFs have their own C builds: give each its own --lib")
     p.add_argument("--ekf-config", default=None,
-                   help="EKF noise YAML for --method ekf/force (default: packaged "
-                        "estimator/ekf)")
+                   help="EKF noise YAML for --method ekf/force and for an integrated step "
+                        "with lateral_channel: ekf (default: packaged estimator/ekf)")
     p.add_argument("--out", required=True,
                    help="estimate file (.csv or .parquet); an existing file is replaced only "
                         "if it is an estimate frictionlab wrote (else refused, see --overwrite)")

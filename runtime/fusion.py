@@ -1,0 +1,124 @@
+"""The integrated estimator with the EKF as its lateral channel (``lateral_channel: ekf``).
+
+One step ``step(mem, meas, flags, dt) -> (mem_next, out)`` with the layout of every
+other step (:mod:`frictionlab.runtime.layout`), made of the two steps that already
+exist: the integrated estimator (Table 3, Fig. 13; :func:`~frictionlab.runtime.estimator.
+build_step`) and the EKF on the Eq. 5 aligning moment (:func:`~frictionlab.runtime.ekf.
+build_ekf_step`).  Both run on every sample; a small SX function ``fuse`` then joins
+them:
+
+* **friction**: the integrated estimator's switching decides which Table 3 estimator
+  is trusted.  In its ``lateral`` and ``aligning_peak`` modes (medium and large lateral
+  excitation) the EKF's ``mu`` is the output and is written into the integrated memory
+  (so it is held, and handed to the longitudinal estimators, as the observer's would
+  be); the reported ``mu_std`` is the EKF's standard deviation and the integrated
+  tracker's channel model error together, ``sqrt(P_mu + sigma_int^2)``: ``P_mu`` knows
+  the measurement noise, not the tire-model error, which is a bias.  In the
+  longitudinal modes (``long_small_slip``, ``long_large_slip``) the integrated estimate
+  is the output and the EKF's ``mu`` is set to it (its covariance is kept), so a corner
+  after a straight starts from the longitudinal estimate.  In ``open_loop`` the
+  integrated estimator holds its estimate and the EKF runs on by itself;
+* **slip angle**: the EKF's ``alpha_f`` (and ``beta``) is the output in every mode
+  and replaces the integrated observer's memory, so the Eq. 37 open-loop observer no
+  longer drifts outside the lateral mode and the excitation gate of Fig. 13 reads the
+  better slip angle;
+* ``mode``, ``mu_lower`` and ``rejected`` are the integrated estimator's.
+
+Why: on Magic-Formula truth the paper's observer with the identified Brush settles
+0.135 low on concrete under lateral excitation, while the EKF with the identified
+similarity tire and trail (``vehicle.lateral_tire``) settles within 0.03
+(``docs/estimator.md``, "Lateral channel").  The paper's observer stays the estimator
+config's default (``lateral_channel: observer``, or the key left out); the packaged run
+settings of ``frictionlab run`` select the EKF.  Cost: the EKF's step on top of the
+integrated one (about twice the time per sample).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from frictionlab.runtime.ekf import EKFStep
+from frictionlab.runtime.estimator import StepFunction
+from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
+from frictionlab.runtime.modes import ALIGNING_PEAK, LATERAL, LONG_LARGE_SLIP, LONG_SMALL_SLIP
+
+EKF_PREFIX = "ekf_"
+"""Prefix of the EKF's memory entries in the joined memory."""
+
+_OUT = {n: i for i, n in enumerate(OUT_NAMES)}
+
+
+def fused_memory(integrated: StepFunction, ekf: EKFStep) -> tuple[str, ...]:
+    """Names of the joined memory: the integrated step's, then the EKF's prefixed."""
+    return (*integrated.memory, *(EKF_PREFIX + n for n in ekf.memory))
+
+
+def _fuse(integrated: StepFunction, ekf: EKFStep) -> ca.Function:
+    """``fuse(i_next, i_out, e_next, e_out) -> (mem_next, out)`` (see the module notes)."""
+    n_i, n_e, n_o = len(integrated.memory), len(ekf.memory), len(OUT_NAMES)
+    i_next, e_next = ca.SX.sym("i_next", n_i), ca.SX.sym("e_next", n_e)
+    i_out, e_out = ca.SX.sym("i_out", n_o), ca.SX.sym("e_out", n_o)
+    ii = {n: k for k, n in enumerate(integrated.memory)}
+    ie = {n: k for k, n in enumerate(ekf.memory)}
+    mode = i_out[_OUT["mode"]]
+    lateral = ca.logic_or(ca.fabs(mode - LATERAL) < 0.5, ca.fabs(mode - ALIGNING_PEAK) < 0.5)
+    follows = ca.logic_or(ca.fabs(mode - LONG_SMALL_SLIP) < 0.5,
+                          ca.fabs(mode - LONG_LARGE_SLIP) < 0.5)
+
+    mu_hat = ca.if_else(lateral, e_out[_OUT["mu_hat"]], i_out[_OUT["mu_hat"]])
+    # the EKF's P_mu knows the measurement noise, not the tire-model error (a bias, not
+    # white): the integrated tracker's channel model error is added to it
+    mu_std = ca.if_else(lateral, ca.sqrt(e_out[_OUT["mu_std"]]**2 + i_out[_OUT["mu_std"]]**2),
+                        i_out[_OUT["mu_std"]])
+    i_new = [i_next[k] for k in range(n_i)]
+    i_new[ii["mu"]] = mu_hat
+    i_new[ii["alpha_f"]] = e_out[_OUT["alpha_f_hat"]]
+
+    # while a longitudinal estimator is active the EKF carries its estimate (its own
+    # covariance is kept: it knows how much the lateral measurements have said)
+    e_new = [e_next[k] for k in range(n_e)]
+    e_new[ie["mu"]] = ca.if_else(follows, i_out[_OUT["mu_hat"]], e_next[ie["mu"]])
+
+    out = [i_out[k] for k in range(n_o)]
+    out[_OUT["mu_hat"]] = mu_hat
+    out[_OUT["mu_std"]] = mu_std
+    out[_OUT["alpha_f_hat"]] = e_out[_OUT["alpha_f_hat"]]
+    out[_OUT["beta_hat"]] = e_out[_OUT["beta_hat"]]
+    return ca.Function("fuse", [i_next, i_out, e_next, e_out],
+                       [ca.vertcat(*i_new, *e_new), ca.vertcat(*out)],
+                       ["i_next", "i_out", "e_next", "e_out"], ["mem_next", "out"],
+                       {"cse": True})
+
+
+def build_fused_step(integrated: StepFunction, ekf: EKFStep) -> StepFunction:
+    """The integrated step with the EKF as its lateral channel (see the module notes).
+
+    Parameters
+    ----------
+    integrated : the integrated estimator's step (its mode decision and estimators)
+    ekf : the Eq. 5 EKF step built for the same vehicle and settings
+
+    Returns
+    -------
+    StepFunction
+        ``function`` is an MX Function calling the two steps and ``fuse``; ``parts``
+        holds the integrated step's parts plus ``ekf`` and ``fuse``.
+    """
+    n_i, n_e = len(integrated.memory), len(ekf.memory)
+    mem = ca.MX.sym("mem", n_i + n_e)
+    meas = ca.MX.sym("meas", len(MEAS_NAMES))
+    flags = ca.MX.sym("flags", len(FLAG_NAMES))
+    dt = ca.MX.sym("dt")
+    i_next, i_out = integrated.function(mem[:n_i], meas, flags, dt)
+    e_next, e_out = ekf.function(mem[n_i:], meas, flags, dt)
+    fuse = _fuse(integrated, ekf)
+    mem_next, out = fuse(i_next, i_out, e_next, e_out)
+    fn = ca.Function("step", [mem, meas, flags, dt], [mem_next, out],
+                     ["mem", "meas", "flags", "dt"], ["mem_next", "out"])
+    init = np.concatenate([integrated.initial_memory, ekf.initial_memory])
+    parts = dict(integrated.parts, ekf=ekf.function, fuse=fuse)
+    return StepFunction(fn, fused_memory(integrated, ekf), init, integrated.n_sub, parts)
+
+
+__all__ = ["EKF_PREFIX", "build_fused_step", "fused_memory"]

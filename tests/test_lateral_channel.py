@@ -1,0 +1,123 @@
+"""``lateral_channel: ekf``: the EKF as the lateral estimator inside the integrated
+switching (runtime/fusion.py) -- the hand-over identities, a positive-definite
+covariance, C against CasADi, and the config key."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from runtime_support import inputs
+
+from frictionlab.config import ConfigError
+from frictionlab.runtime.api import Estimator, measurement_matrix, method_flags
+from frictionlab.runtime.codegen import BuildInputs, ensure_build
+from frictionlab.runtime.fusion import EKF_PREFIX
+from frictionlab.runtime.layout import OUT_NAMES
+from frictionlab.runtime.modes import ALIGNING_PEAK, LATERAL, LONG_LARGE_SLIP, LONG_SMALL_SLIP
+from frictionlab.runtime.step import StepInputs
+from frictionlab.settings_files import load_estimator_settings
+
+
+def _ekf_channel() -> BuildInputs:
+    base = inputs()
+    return BuildInputs(base.vehicle, base.gains,
+                       dataclasses.replace(base.settings, lateral_channel="ekf"))
+
+
+@pytest.fixture(scope="module")
+def trace(simulated):
+    """Memory after and output of every sample of ``daily_driving`` (lateral,
+    aligning-peak, small-slip and open-loop modes) with the EKF channel (CasADi)."""
+    step = _ekf_channel().build_step()
+    _, res = simulated("daily_driving")
+    meas, has_w, has_dd = measurement_matrix(res.log)
+    flags = np.tile(method_flags("integrated", has_w, has_dd), (len(meas), 1))
+    n = len(meas)
+    mem, out = step.function.mapaccum(n)(step.initial_memory, meas.T, flags.T,
+                                         np.full(n, 0.01))
+    idx = {name: i for i, name in enumerate(step.memory)}
+    return step, np.asarray(mem), np.asarray(out), idx
+
+
+def test_the_key_is_optional_and_checked(tmp_path):
+    base = load_estimator_settings(None)
+    assert base.lateral_channel is None  # the paper's observer
+    from frictionlab.config import resolve_config
+
+    src = resolve_config("default", "estimator").read_text()
+    good = tmp_path / "ekf.yaml"
+    good.write_text(src + "lateral_channel: ekf\n")
+    assert load_estimator_settings(str(good)).lateral_channel == "ekf"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(src + "lateral_channel: kalman\n")
+    with pytest.raises(ConfigError, match="lateral_channel.*must be one of: observer, ekf"):
+        load_estimator_settings(str(bad))
+
+
+def test_without_the_key_the_step_and_its_hashes_are_unchanged():
+    base = inputs()
+    plain = StepInputs(base.vehicle, base.gains, base.settings)
+    assert plain.ekf is None and "ekf" not in plain.hashes()
+    fused = _ekf_channel()
+    assert fused.ekf is not None and "ekf" in fused.hashes()
+    assert fused.hashes()["vehicle"] == plain.hashes()["vehicle"]
+
+
+@pytest.mark.slow  # one simulation (cached) and ~2000 CasADi steps
+def test_the_lateral_modes_report_the_ekf_and_the_longitudinal_ones_lead_it(trace):
+    _, mem, out, idx = trace
+    mode = out[OUT_NAMES.index("mode")]
+    mu_hat = out[OUT_NAMES.index("mu_hat")]
+    reports = np.isin(np.round(mode), (LATERAL, ALIGNING_PEAK))
+    leads = np.isin(np.round(mode), (LONG_SMALL_SLIP, LONG_LARGE_SLIP))
+    assert reports.sum() > 100 and leads.sum() > 100  # both kinds of samples are there
+    # one estimate: the integrated memory holds what is reported (exact: assignments),
+    # the EKF's is it where the EKF reports and where a longitudinal estimator leads
+    np.testing.assert_array_equal(mem[idx["mu"]], mu_hat)
+    np.testing.assert_array_equal(mem[idx[EKF_PREFIX + "mu"]][reports | leads],
+                                  mu_hat[reports | leads])
+    # the slip angle is the EKF's in every mode, and the integrated observer starts from it
+    alpha = out[OUT_NAMES.index("alpha_f_hat")]
+    np.testing.assert_array_equal(mem[idx[EKF_PREFIX + "alpha_f"]], alpha)
+    np.testing.assert_array_equal(mem[idx["alpha_f"]], alpha)
+    # the reported spread: the EKF's plus the channel's model error where the EKF reports,
+    # the integrated tracker's elsewhere
+    std = out[OUT_NAMES.index("mu_std")]
+    assert np.all(std[reports] ** 2 >= mem[idx[EKF_PREFIX + "P_mm"]][reports])
+    np.testing.assert_allclose(std[~reports] ** 2, mem[idx["mu_var"]][~reports], rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_the_handed_over_covariance_stays_positive_definite(trace):
+    _, mem, _, idx = trace
+    p_aa, p_am, p_mm = (mem[idx[EKF_PREFIX + n]] for n in ("P_aa", "P_am", "P_mm"))
+    assert np.all(p_aa > 0) and np.all(p_mm > 0)
+    # the correlation limit of the EKF's own guard, 0.999, is kept by the hand-over
+    assert np.all(np.abs(p_am) <= 0.999 * np.sqrt(p_aa * p_mm) * (1 + 1e-12))
+    np.testing.assert_array_equal(p_am, mem[idx[EKF_PREFIX + "P_ma"]])
+
+
+@pytest.mark.slow
+def test_estimates_are_finite_and_in_range(trace):
+    step, _, out, _ = trace
+    s = step.inputs.settings
+    mu_hat = out[OUT_NAMES.index("mu_hat")]
+    assert np.all(np.isfinite(out))
+    assert np.all((mu_hat >= s.mu_min) & (mu_hat <= s.mu_max))
+
+
+@pytest.mark.slow  # a C build of its own (~10 s)
+def test_c_and_casadi_agree(tmp_path, simulated):
+    fused = _ekf_channel()
+    folder = ensure_build(fused, tmp_path / "build").folder
+    v, g, s = fused.vehicle, fused.gains, fused.settings
+    _, res = simulated("lateral_excitation")
+    with Estimator(v, g, s, "c", build_dir=folder) as c:
+        a = c.run(res.log)
+    b = Estimator(v, g, s, "casadi").run(res.log)
+    for field in ("mu_hat", "alpha_f_hat", "mode", "mu_lower", "mu_std"):
+        # the same generated expression graph, evaluated by C and by the CasADi VM
+        np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-9,
+                                   atol=1e-12, err_msg=field)
