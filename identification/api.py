@@ -17,9 +17,15 @@ import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.identification.common import rms
+from frictionlab.identification.load_sensitivity import fit_load_sensitivity
 from frictionlab.identification.longitudinal import fit_coast_down, fit_stiffness
 from frictionlab.identification.results import FitResult, ParameterEstimate
-from frictionlab.identification.segments import Segment, SegmentReport, detect_segments
+from frictionlab.identification.segments import (
+    KINDS,
+    Segment,
+    SegmentReport,
+    detect_segments,
+)
 from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.steering import (
     fit_equation_error,
@@ -138,8 +144,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
         check_time_base(lg.t, lg.source)  # t in ms or h: a LogError naming the unit
         rep = detect_segments(lg, base, settings, i)
         reps.append(rep)
-        counts = {k: len(rep.of(k)) for k in ("steady_state", "transient", "small_slip",
-                                               "wheel_spin", "coast_down")}
+        counts = {k: len(rep.of(k)) for k in KINDS}
         say(f"log {i} ({lg.source.name if lg.source else 'log'}): segments {counts}")
 
     def segs(kind):
@@ -168,7 +173,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
             # a log without cornering and without small slip was meant for K (or is a
             # coast-down): say that it gave none, so a base value is never taken for it
             if not rep.of("small_slip") and not rep.of("steady_state") \
-                    and not rep.of("transient"):
+                    and not rep.of("transient") and not rep.of("turn_accel"):
                 kinds = sorted({g.kind for g in rep.segments}) or ["none"]
                 text = (f"{names[i]}: no longitudinal stiffness K identified from this "
                         f"log ({rep.missing.get('small_slip', 'no small-slip segment')}; "
@@ -232,9 +237,9 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
         st_segs = segs("steady_state")
         if _need(st_segs, missing("steady_state"), "tire", only, skipped, "tire (cp, l)"):
             say(f"tire fit on {len(st_segs)} steady-state segment(s)")
-            d = tire_data(logs, st_segs, veh, settings,
-                          steering=veh.steering if any(lg.has("tau_s", "tau_m")
-                                                       for lg in logs) else None)
+            steering_for_tau = veh.steering if any(lg.has("tau_s", "tau_m")
+                                                   for lg in logs) else None
+            d = tire_data(logs, st_segs, veh, settings, steering=steering_for_tau)
             used = sorted({sg.log_index for sg in st_segs})
             util = peak_utilisation([logs[i] for i in used], veh,
                                     settings.tire.utilisation_percentile,
@@ -270,6 +275,34 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                     if tr_fit.diagnostics["trail"]["written"]:
                         trail = {k: tr_fit.estimate(f"lateral_tire.{k}").value
                                  for k in ("trail_front", "trail_shape_C")}
+                stiffness = {k: lt_fit.estimate(f"lateral_tire.{k}").value
+                             for k in ("C_alpha_front", "C_alpha_rear")}
+                # the load sensitivity: only cornering under drive or brake shows it
+                turn_segs = segs("turn_accel")
+                if turn_segs:
+                    say(f"lateral tire load sensitivity on {len(turn_segs)} turn segment(s) "
+                        "under drive or brake")
+                    d_all = tire_data(logs, st_segs + turn_segs, veh, settings,
+                                      steering=steering_for_tau)
+                    ls_fit = fit_load_sensitivity(d_all, len(turn_segs), veh, settings, lt_fit,
+                                                  tr_fit if trail else None, verbose)
+                    fits.append(ls_fit)
+                    params += list(ls_fit.estimates)
+                    notes += list(ls_fit.notes)
+                    if ls_fit.diagnostics["load_sensitivity"]["written"]:
+                        stiffness = {k: ls_fit.estimate(f"lateral_tire.{k}").value
+                                     for k in ("C_alpha_front", "C_alpha_rear")}
+                        stiffness["stiffness_load_exponent"] = ls_fit.estimate(
+                            "lateral_tire.stiffness_load_exponent").value
+                        if trail:
+                            trail = {k: ls_fit.estimate(f"lateral_tire.{k}").value
+                                     for k in ("trail_front", "trail_shape_C",
+                                               "trail_load_exponent")}
+                else:
+                    notes.append("lateral tire independent of the wheel load: no cornering "
+                                 "under drive or brake in the logs ("
+                                 + "; ".join(sorted(set(missing("turn_accel"))))
+                                 + "); a held turn with throttle and brake phases gives it")
                 # C_alpha(mu) with the law the K(mu) map shows, if it was identified here
                 n_mu = stiffness_mu_exponent(veh.longitudinal.stiffness_map, k_sources, curve)
                 scaled = {}
@@ -286,9 +319,7 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                     notes.append("lateral tire C_alpha independent of mu (no two identified "
                                  "magic_formula K(mu) points with a slope in [0, 2])")
                 veh = replace(veh, lateral_tire=LateralTireParameters(
-                    family="similarity",
-                    C_alpha_front=lt_fit.estimate("lateral_tire.C_alpha_front").value,
-                    C_alpha_rear=lt_fit.estimate("lateral_tire.C_alpha_rear").value,
+                    family="similarity", **stiffness,
                     shape_C=LATERAL_TIRE_SHAPE[0], curvature_E=LATERAL_TIRE_SHAPE[1],
                     **trail, **scaled))
             else:

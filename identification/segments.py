@@ -2,8 +2,10 @@
 
 Kinds: ``steady_state`` (quasi-constant r, delta, vx with |ay| above a threshold; tire
 fit), ``transient`` (rich delta_dot and delta_ddot; steering fit), ``small_slip``
-(straight acceleration with small driven slip; K, Eq. 29), ``wheel_spin`` (Eq. 31) and
-``coast_down`` (straight, no drive, decelerating; rolling resistance and drag).
+(straight acceleration with small driven slip; K, Eq. 29), ``wheel_spin`` (Eq. 31),
+``coast_down`` (straight, no drive, decelerating; rolling resistance and drag) and
+``turn_accel`` (cornering while accelerating or braking: the longitudinal load transfer
+moves both front loads together, which shows the lateral tire's load sensitivity).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from frictionlab.models.parameters import VehicleParameters
 
 log = logging.getLogger(__name__)
 
-KINDS = ("steady_state", "transient", "small_slip", "wheel_spin", "coast_down")
+KINDS = ("steady_state", "transient", "small_slip", "wheel_spin", "coast_down", "turn_accel")
 
 
 @dataclass(frozen=True)
@@ -168,8 +170,23 @@ def detect_segments(lg: Log, veh: VehicleParameters, settings: IdentificationSet
                 f"{s.transient_min_duration:g} s")
         straight = (moving & (np.abs(ay) < s.straight_max_ay)
                     & (np.abs(delta_f) < s.straight_max_delta))
+        if "ax" in lg:
+            ax_f = lowpass(np.asarray(lg["ax"]), dt, fs.lowpass_hz, fs.lowpass_order)
+            # not the steady-state samples (their body-frame ax = -r vy can pass the
+            # threshold): the two kinds stay disjoint, no sample is fitted twice
+            turning = (moving & (np.abs(ay) > s.steady_min_ay) & (np.abs(ax_f) > s.turn_min_ax)
+                       & ~steady)
+            found = _segments(turning, t, dt, s.turn_min_duration, s.edge_trim, "turn_accel",
+                              log_index)
+            segs += found
+            if not found:
+                missing["turn_accel"] = (
+                    f"no cornering above {s.steady_min_ay:g} m/s^2 with |ax| > "
+                    f"{s.turn_min_ax:g} m/s^2 lasting {s.turn_min_duration:g} s")
+        else:
+            missing["turn_accel"] = "the log has no 'ax'"
     else:
-        for k in ("steady_state", "transient"):
+        for k in ("steady_state", "transient", "turn_accel"):
             missing[k] = "the log lacks 'ay', 'r' or 'delta'"
         straight = moving.copy()
 

@@ -71,6 +71,12 @@ class SegmentSettings:
         "unit": "m/s", "doc": "small-slip segments: smallest speed (below min_speed: gentle "
         "starts on ice stay under 5 m/s; the slip noise of 0.02 rad/s wheel-speed noise is "
         "0.3 % at 2 m/s before the 2 Hz low-pass)", "gt": 0.0, "le": 100.0})
+    turn_min_ax: float = field(default=0.5, metadata={
+        "unit": "m/s^2", "doc": "cornering under drive or brake (the lateral tire's load "
+        "sensitivity): smallest |ax|; |ay| above steady_min_ay", "gt": 0.0, "le": 40.0})
+    turn_min_duration: float = field(default=1.0, metadata={
+        "unit": "s", "doc": "cornering under drive or brake: shortest segment", "gt": 0.0,
+        "le": 3600.0})
 
 
 @dataclass(frozen=True)

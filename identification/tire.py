@@ -42,7 +42,11 @@ from frictionlab.identification.settings import IdentificationSettings
 from frictionlab.identification.utilisation import PeakUtilisation, fit_data_utilisation
 from frictionlab.io.record import Log
 from frictionlab.models.brush import brush_combined_slip
-from frictionlab.models.lateral_tire import similarity_combined_moment, similarity_combined_slip
+from frictionlab.models.lateral_tire import (
+    load_scaled,
+    similarity_combined_moment,
+    similarity_combined_slip,
+)
 from frictionlab.models.longitudinal import (
     SIMILARITY_CURVATURE,
     SIMILARITY_SHAPE,
@@ -571,16 +575,21 @@ stiffness, ``E``), so on a Brush tire it fits the noise a little better without 
 a better model."""
 
 
-def lateral_tire_model(d: TireData, veh: VehicleParameters, c_front, c_rear, C, E, mu):  # noqa: N803
+def lateral_tire_model(d: TireData, veh: VehicleParameters, c_front, c_rear, C, E, mu,  # noqa: N803
+                       load_exponent=None):
     """Model ``(Ff, Fr)`` [N] of Eq. 38 with the similarity tire per wheel at the measured
     slips and loads (:func:`~frictionlab.models.lateral_tire.similarity_combined_slip`,
     slip stiffness from the K(mu) map as in :func:`tire_model`); ``c_front``, ``c_rear``:
-    cornering stiffness of one tire [N/rad]."""
+    cornering stiffness of one tire at its axle's static load [N/rad], scaled per wheel
+    with ``load_exponent`` (:func:`~frictionlab.models.lateral_tire.load_scaled`; None:
+    not scaled)."""
     smap = veh.longitudinal.stiffness_map
     ck = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])
     forces = {}
     for w in WHEELS:
-        c = c_front if w in ("fl", "fr") else c_rear
+        front = w in ("fl", "fr")
+        c = load_scaled(c_front if front else c_rear, ca.DM(d.Fz[w]),
+                        veh.Fz_front if front else veh.Fz_rear, load_exponent)
         fx, fy = similarity_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
                                           ca.DM(d.Fz[w]), c, C, E, ck)
         forces[w] = (fx, fy, ca.DM.zeros(len(d.delta)))
@@ -683,7 +692,8 @@ TRAIL_SHAPE_MAX_CI = 0.5
 determined by the data; a wider one, or ``Ct`` at a bound, writes no trail."""
 
 
-def lateral_trail_model(d: TireData, veh: VehicleParameters, c_front, mu, t0, Ct):  # noqa: N803
+def lateral_trail_model(d: TireData, veh: VehicleParameters, c_front, mu, t0, Ct,  # noqa: N803
+                        load_exponents=(None, None)):
     """Model ``tau_a,tot`` [N m] of the front axle: the similarity tire's ``Mz = -t Fy`` of the
     two front wheels at the measured slips and loads
     (:func:`~frictionlab.models.lateral_tire.similarity_combined_moment`, slip stiffness from
@@ -695,15 +705,21 @@ def lateral_trail_model(d: TireData, veh: VehicleParameters, c_front, mu, t0, Ct
     mu : friction coefficient, scalar or one per sample [-]
     t0 : trail at zero slip [m]
     Ct : trail shape factor [-]
+    load_exponents : ``(p, q)`` of the cornering stiffness and of ``t0`` per wheel
+        (:func:`~frictionlab.models.lateral_tire.load_scaled`, reference the static front
+        wheel load; None: not scaled)
     """
     smap = veh.longitudinal.stiffness_map
     ck = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])
     shape_c, curv_e = LATERAL_TIRE_SHAPE
+    p_exp, q_exp = load_exponents
     tau = 0.0
     for w in ("fl", "fr"):
-        _, _, mz = similarity_combined_moment(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
-                                              ca.DM(d.Fz[w]), c_front, shape_c, curv_e, ck,
-                                              t0, Ct)
+        fz = ca.DM(d.Fz[w])
+        _, _, mz = similarity_combined_moment(
+            ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu, fz,
+            load_scaled(c_front, fz, veh.Fz_front, p_exp), shape_c, curv_e, ck,
+            load_scaled(t0, fz, veh.Fz_front, q_exp), Ct)
         tau = tau + mz
     return tau
 

@@ -18,6 +18,7 @@ import numpy as np
 from frictionlab.models.brush import brush_combined_slip
 from frictionlab.models.lateral_tire import (
     cornering_stiffness,
+    load_scaled,
     peak_slip_angle,
     similarity_combined_moment,
     similarity_combined_slip,
@@ -145,7 +146,11 @@ def _lateral_tire_wheel_forces(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
     ``with_moment`` (needs the tire's trail) the front wheels are ``(Fx, Fy, Mz)``
     (:func:`~frictionlab.models.lateral_tire.similarity_combined_moment`).  The cornering
     stiffnesses are :func:`lateral_tire_stiffness` (scaled with mu when the tire has
-    ``stiffness_mu_exponent``; the trail's normalised slip uses the same scaled value)."""
+    ``stiffness_mu_exponent``; the trail's normalised slip uses the same scaled value), each
+    wheel's scaled with its load when the tire has ``stiffness_load_exponent``, and so is
+    the trail at zero slip with ``trail_load_exponent``
+    (:func:`~frictionlab.models.lateral_tire.load_scaled`, reference: the axle's static
+    wheel load)."""
     lt = veh.lateral_tire
     smap = veh.longitudinal.stiffness_map
     C_kappa = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])  # noqa: N806
@@ -153,14 +158,19 @@ def _lateral_tire_wheel_forces(alpha_f, mu, vx, r, delta, wheels: WheelInputs,
     C, E = lt.shape_C, lt.curvature_E  # noqa: N806
     c_front, c_rear = lateral_tire_stiffness(mu, veh)
     k, fz = wheels.kappa, wheels.Fz
+    p = lt.stiffness_load_exponent
+    c = [load_scaled(c_front, fz[i], veh.Fz_front, p) for i in (0, 1)] + \
+        [load_scaled(c_rear, fz[i], veh.Fz_rear, p) for i in (2, 3)]
     if with_moment:
-        fl, fr = (similarity_combined_moment(k[i], alpha_f, mu, fz[i], c_front, C,
-                                             E, C_kappa, lt.trail_front, lt.trail_shape_C)
+        fl, fr = (similarity_combined_moment(
+                      k[i], alpha_f, mu, fz[i], c[i], C, E, C_kappa,
+                      load_scaled(lt.trail_front, fz[i], veh.Fz_front, lt.trail_load_exponent),
+                      lt.trail_shape_C)
                   for i in (0, 1))
     else:
-        fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], c_front, C, E,
+        fl, fr = (similarity_combined_slip(k[i], alpha_f, mu, fz[i], c[i], C, E,
                                            C_kappa) for i in (0, 1))
-    rl, rr = (similarity_combined_slip(k[i], alpha_r, mu, fz[i], c_rear, C, E,
+    rl, rr = (similarity_combined_slip(k[i], alpha_r, mu, fz[i], c[i], C, E,
                                        C_kappa) for i in (2, 3))
     Fyf = (fl[1] + fr[1]) * ca.cos(delta)  # noqa: N806
     Fyr = rl[1] + rr[1]  # noqa: N806

@@ -88,6 +88,26 @@ def cornering_stiffness(C_alpha, mu, exponent: float | None = None,  # noqa: N80
     return C_alpha * (ca.fmax(mu, MU_STIFFNESS_FLOOR) / mu_fit) ** exponent
 
 
+LOAD_RATIO_FLOOR = 0.05
+"""Smallest ``Fz / Fz_ref`` used by :func:`load_scaled` (a lifting wheel keeps a positive
+stiffness and trail)."""
+
+
+def load_scaled(value, Fz, Fz_ref: float, exponent):  # noqa: N803
+    """``value (Fz / Fz_ref)^exponent``: a tire quantity at the wheel load ``Fz`` [N] from
+    its value at the reference load ``Fz_ref`` [N] (the static wheel load of its axle).
+
+    Used for the cornering stiffness (``stiffness_load_exponent``: a real tire's grows less
+    than its load, Magic Formula ``pKy1 Fz0 sin(2 atan(Fz / (pKy2 Fz0)))``) and the trail
+    at zero slip (``trail_load_exponent``: the contact length grows with the load, Magic
+    Formula ``Dt`` proportional to ``Fz``).  ``exponent`` None returns ``value`` itself
+    (no added expression).  The load ratio is floored at :data:`LOAD_RATIO_FLOOR`.
+    """
+    if exponent is None:
+        return value
+    return value * ca.fmax(Fz / Fz_ref, LOAD_RATIO_FLOOR) ** exponent
+
+
 def similarity_shape(u, C, E):  # noqa: N803 - Pacejka's symbols
     """Normalised force ``g(u) = sin(C atan(b u - E (b u - atan(b u))))``, ``b = 1/C`` [-].
 

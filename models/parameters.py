@@ -117,6 +117,18 @@ class LateralTireParameters:
     trail_shape_C: float | None = field(default=None, metadata={  # noqa: N815
         "unit": "-", "doc": "trail shape factor Ct of t = t0 cos(Ct atan(Bt u)), its zero at "
         "the force peak; needed with trail_front", "gt": 1.0, "lt": 2.0})
+    stiffness_load_exponent: float | None = field(default=None, metadata={
+        "unit": "-", "doc": "optional: load exponent p of the cornering stiffness, C_alpha(Fz) "
+        "= C_alpha (Fz / Fz_axle)^p with Fz_axle the static wheel load of its axle (a real "
+        "tire's stiffness grows less than its load: Magic Formula pKy1 sin(2 atan(Fz / "
+        "(pKy2 Fz0))) has p about 0.6 at Fz0); absent: C_alpha independent of the load",
+        "ge": -1.0, "le": 2.0})
+    trail_load_exponent: float | None = field(default=None, metadata={
+        "unit": "-", "doc": "optional: load exponent q of the trail at zero slip, "
+        "t0(Fz) = trail_front (Fz / Fz_front)^q with Fz_front the static front wheel load "
+        "(contact length grows with load; Magic Formula: Dt proportional to Fz, q = 1); "
+        "absent: t0 independent of the load (q = 0); needs trail_front", "ge": -1.0,
+        "le": 3.0})
     stiffness_mu_exponent: float | None = field(default=None, metadata={
         "unit": "-", "doc": "optional: friction exponent n of the cornering stiffness, "
         "C_alpha(mu) = C_alpha (mu / stiffness_mu_fit)^n (the Magic-Formula lambda_mu^n law); "
@@ -134,6 +146,9 @@ class LateralTireParameters:
             if (getattr(self, a) is None) != (getattr(self, b) is None):
                 given, other = (a, b) if getattr(self, a) is not None else (b, a)
                 problems.append((other, f"missing key: {given} is given, {what} needs both"))
+        if self.trail_load_exponent is not None and self.trail_front is None:
+            problems.append(("trail_front", "missing key: trail_load_exponent is given, it "
+                                            "scales the trail"))
         return problems
 
     @property

@@ -474,9 +474,11 @@ def create_estimator(vehicle: VehicleParameters, gains: ObserverGains,
         (the EKF ignores ``gains``; its C build has its own key, so give it its own
         ``build_dir`` -- a folder holding the integrated build would be rebuilt)
     ekf_settings : EKFSettings, optional
-        EKF noise covariances (default: the packaged ``estimator/ekf.yaml``).
+        EKF noise covariances (default: the packaged ``estimator/ekf.yaml``); also the
+        integrated step's with ``lateral_channel: ekf``.
     """
     if step_kind(method) in EKF_KINDS:
         return EKFEstimator(vehicle, settings, ekf_settings, backend=backend,
                             build_dir=build_dir, method=method)
-    return Estimator(vehicle, gains, settings, backend, build_dir, method)
+    # the integrated step reads the EKF's settings too with lateral_channel: ekf
+    return Estimator(vehicle, gains, settings, backend, build_dir, method, ekf_settings)

@@ -11,7 +11,12 @@ recover.  What must hold instead (tolerances measured on seed 1, then rounded up
 * the Brush curve through each identified K reproduces the MF longitudinal force at
   the static rear load within 15 % over the small-slip band 0.5-1.5 % that the runtime's
   RLS sees (measured 0.93-1.14), so identification and runtime mean the same K;
-* every surface log yields its K (ice included) and the coast-down log says it gave none.
+* every surface log yields its K (ice included) and the coast-down log says it gave none;
+* the held turn with throttle and brake gives the lateral tire's load exponents, and with
+  them the front aligning moment at the true state of another log (the ``combined``
+  evaluation maneuver: another radius, speeds and surface sequence) no longer follows
+  ``ax`` as much (the drive/brake ratio of model to truth, measured 1.059 without the
+  exponents, 0.966 with them: p 0.353 +- 0.110, q 0.828 +- 0.103 on seed 1).
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from frictionlab.simulator.tires import load_tire_parameters
 pytestmark = pytest.mark.slow
 
 SCENARIOS = ("steady_state", "steering_transient", "straight_accel_concrete",
-             "straight_accel_snow", "straight_accel_ice", "coast_down")
+             "straight_accel_snow", "straight_accel_ice", "coast_down", "turn_throttle_brake")
 
 
 @pytest.fixture(scope="module")
@@ -77,6 +82,54 @@ def test_only_the_coast_down_log_says_it_gave_no_k(result):
     """A coast-down log is not expected to give K: a note, not a warning."""
     assert not result.warnings
     assert any(n.startswith("log 5: no longitudinal stiffness K") for n in result.notes)
+
+
+def _moment_ratio_drive_over_brake(veh, log, truth) -> float:
+    """Model / truth front aligning moment at the true slips, loads and mu, mean while
+    driving (ax > 0.5 m/s^2) over mean while braking (ax < -0.5), cornering samples."""
+    import casadi as ca
+
+    from frictionlab.identification.tire import TireData, lateral_trail_model
+
+    ax, ay = np.asarray(log["ax"]), np.asarray(log["ay"])
+    k = (np.abs(ay) > 1.0) & (np.asarray(log["vx"]) > 5.0)
+    w = ("fl", "fr", "rl", "rr")
+    z = np.zeros(int(k.sum()))
+    d = TireData(alpha={x: np.asarray(truth[f"alpha_{x}"])[k] for x in w},
+                 Fz={x: np.asarray(truth[f"Fz_{x}"])[k] for x in w},
+                 kappa={x: np.asarray(truth[f"kappa_{x}"])[k] for x in w}, delta=z, Ff=z,
+                 Fr=z, tau=None, tau_source="none", mu_ref=np.asarray(log["mu_ref"])[k],
+                 seg_id=z.astype(int), n_segments=1, combined=True, slip_cov={},
+                 slip_noise={})
+    lt = veh.lateral_tire
+    model = np.asarray(lateral_trail_model(
+        d, veh, lt.C_alpha_front, ca.DM(d.mu_ref), lt.trail_front, lt.trail_shape_C,
+        load_exponents=(lt.stiffness_load_exponent, lt.trail_load_exponent))).ravel()
+    ratio = model / np.asarray(log["tau_a_ref"])[k]
+    return float(np.mean(ratio[ax[k] > 0.5]) / np.mean(ratio[ax[k] < -0.5]))
+
+
+def test_the_turn_under_drive_and_brake_gives_the_load_sensitivity(result):
+    from dataclasses import replace
+
+    from frictionlab.simulator.api import load_simulator_settings, simulate
+
+    lt = result.vehicle.lateral_tire
+    assert lt.stiffness_load_exponent is not None and lt.trail_load_exponent is not None
+    for name in ("stiffness_load_exponent", "trail_load_exponent"):
+        est = result.parameter(f"lateral_tire.{name}")
+        assert est.ci95[0] > 0.0, est  # the data show a load sensitivity, not noise
+    sim = load_simulator_settings()
+    sim = replace(sim, truth=replace(sim.truth, tire="magic_formula"),
+                  sensors=replace(sim.sensors, seed=2))
+    res = simulate(load_vehicle("test_truth"), "combined", sim)
+    without = replace(result.vehicle, lateral_tire=replace(
+        lt, stiffness_load_exponent=None, trail_load_exponent=None))
+    r_with = _moment_ratio_drive_over_brake(result.vehicle, res.log, res.truth)
+    r_without = _moment_ratio_drive_over_brake(without, res.log, res.truth)
+    # closer to 1 than the same tire without the exponents (measured 0.966 against 1.059:
+    # the drive/brake swing is 42 % smaller, the sign reversed)
+    assert abs(r_with - 1.0) < abs(r_without - 1.0), (r_with, r_without)
 
 
 def test_the_ekf_lateral_channel_holds_on_concrete_where_the_observer_settles_low(result):

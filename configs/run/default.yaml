@@ -10,7 +10,8 @@ truth:                      # factors on the base vehicle (Table 1 -> the test_t
   coulomb_friction: 0.75
   stiffness: 0.9
 identification_scenarios: [steady_state, steering_transient, straight_accel_concrete,
-                           straight_accel_snow, straight_accel_ice, coast_down]
+                           straight_accel_snow, straight_accel_ice, coast_down,
+                           turn_throttle_brake]
 evaluation_scenarios: [daily_driving, lateral_excitation, combined, straight_accel_concrete,
                        straight_accel_snow, straight_accel_ice, wheel_spin]
 methods: [integrated, lateral, longitudinal, ekf]

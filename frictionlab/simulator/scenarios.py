@@ -286,6 +286,32 @@ def _combined(veh: VehicleParameters) -> Scenario:
         speed_target=lambda t: pf.piecewise_linear(t, t_knots, v_knots))
 
 
+def _turn_throttle_brake(veh: VehicleParameters) -> Scenario:
+    # ISO 7975 / ISO 9816-style: a held radius with throttle and brake phases, so that the
+    # longitudinal load transfer moves both front loads together (the steady-state log
+    # moves left and right against each other); left turn, then right turn
+    mu = SURFACE_MU["concrete"]
+    radius = 60.0
+    cycle_t = [4.0, 8.0, 11.0, 14.0, 17.0]
+    cycle_v = [11.0, 16.5, 16.5, 11.0, 11.0]
+    t_knots, v_knots = [0.0], [11.0]
+    for k in range(2):
+        t_knots += [k * 17.0 + t for t in cycle_t]
+        v_knots += cycle_v
+    tt = np.arange(0.0, 34.01, 0.5)
+    vv = np.interp(tt, t_knots, v_knots)
+    sign = np.where(tt < 17.0, 1.0, -1.0)
+    dd = [sg * steer_for_lateral_acceleration(veh, mu, v, v**2 / radius)
+          for sg, v in zip(sign, vv, strict=True)]
+    return Scenario(
+        "turn_throttle_brake",
+        "a held 60 m turn on concrete with throttle (11 -> 16.5 m/s) and brake phases, "
+        "left then right (load sensitivity of the lateral tire)",
+        34.0, 11.0, (0.0,), (mu,),
+        steer=lambda t: pf.piecewise_linear(t, list(tt), dd) * pf.smooth_step(t, 1.0, 0.3),
+        speed_target=lambda t: pf.piecewise_linear(t, t_knots, v_knots))
+
+
 _BUILDERS: dict[str, Callable[[VehicleParameters], Scenario]] = {
     "steady_state": _steady_state,
     "steering_transient": _steering_transient,
@@ -297,6 +323,7 @@ _BUILDERS: dict[str, Callable[[VehicleParameters], Scenario]] = {
     "daily_driving": _daily_driving,
     "lateral_excitation": _lateral_excitation,
     "combined": _combined,
+    "turn_throttle_brake": _turn_throttle_brake,
 }
 
 _DESCRIPTIONS = {
@@ -310,6 +337,8 @@ _DESCRIPTIONS = {
     "daily_driving": "lane changes + mild throttle, concrete -> ice -> snow -> concrete",
     "lateral_excitation": "slalom at 0.5 mu g, concrete -> snow -> ice -> concrete",
     "combined": "accelerating in a turn, concrete -> snow",
+    "turn_throttle_brake": "held 60 m turn with throttle and brake phases (lateral tire "
+                           "load sensitivity id)",
 }
 
 
