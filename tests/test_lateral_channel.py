@@ -121,3 +121,17 @@ def test_c_and_casadi_agree(tmp_path, simulated):
         # the same generated expression graph, evaluated by C and by the CasADi VM
         np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-9,
                                    atol=1e-12, err_msg=field)
+
+
+def test_the_ekf_settings_reach_the_integrated_step():
+    from frictionlab.runtime.api import create_estimator
+    from frictionlab.settings_files import load_ekf_settings
+
+    fused = _ekf_channel()
+    mine = dataclasses.replace(load_ekf_settings(), q_mu=0.02)
+    est = create_estimator(fused.vehicle, fused.gains, fused.settings, backend="casadi",
+                           ekf_settings=mine)
+    assert est.ekf_settings == mine
+    # and they key a C build: other EKF settings, another build
+    other = BuildInputs(fused.vehicle, fused.gains, fused.settings, ekf=mine)
+    assert other.key() != fused.key()
