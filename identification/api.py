@@ -287,9 +287,16 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                     ls_fit = fit_load_sensitivity(d_all, len(turn_segs), veh, settings, lt_fit,
                                                   tr_fit if trail else None, verbose)
                     fits.append(ls_fit)
-                    params += list(ls_fit.estimates)
                     notes += list(ls_fit.notes)
-                    if ls_fit.diagnostics["load_sensitivity"]["written"]:
+                    # one row per quantity: a written refit replaces the steady-state
+                    # values it refitted; one not written adds only its exponents
+                    written = ls_fit.diagnostics["load_sensitivity"]["written"]
+                    refit = {e.name for e in ls_fit.estimates
+                             if not e.name.endswith("_load_exponent")}
+                    if written:
+                        params = [e for e in params if e.name not in refit]
+                    params += [e for e in ls_fit.estimates if written or e.name not in refit]
+                    if written:
                         stiffness = {k: ls_fit.estimate(f"lateral_tire.{k}").value
                                      for k in ("C_alpha_front", "C_alpha_rear")}
                         stiffness["stiffness_load_exponent"] = ls_fit.estimate(

@@ -119,6 +119,11 @@ def test_the_turn_under_drive_and_brake_gives_the_load_sensitivity(result):
     for name in ("stiffness_load_exponent", "trail_load_exponent"):
         est = result.parameter(f"lateral_tire.{name}")
         assert est.ci95[0] > 0.0, est  # the data show a load sensitivity, not noise
+    # one row per quantity, and it is the value written to the vehicle file
+    names = [p.name for p in result.parameters if p.name.startswith("lateral_tire.")]
+    assert len(names) == len(set(names)), names
+    for name in ("C_alpha_front", "trail_front", "trail_shape_C"):
+        assert result.parameter(f"lateral_tire.{name}").value == getattr(lt, name)
     sim = load_simulator_settings()
     sim = replace(sim, truth=replace(sim.truth, tire="magic_formula"),
                   sensors=replace(sim.sensors, seed=2))
