@@ -135,6 +135,13 @@ def detect_segments(lg: Log, veh: VehicleParameters, settings: IdentificationSet
         else None
     segs: list[Segment] = []
     missing: dict[str, str] = {}
+
+    def add(kind: str, mask: np.ndarray, min_dur: float, trim: float, why: str) -> None:
+        """The segments of one kind, or why there are none."""
+        found = _segments(mask, t, dt, min_dur, trim, kind, log_index)
+        segs.extend(found)
+        if not found:
+            missing[kind] = why
     if vx is None:
         return SegmentReport((), {k: "the log has no 'vx' column" for k in KINDS})
     moving = vx > s.min_speed
@@ -148,26 +155,19 @@ def detect_segments(lg: Log, veh: VehicleParameters, settings: IdentificationSet
                   & (moving_std(r, n_win) < s.steady_max_r_std)
                   & (moving_std(delta_f, n_win) < s.steady_max_delta_std)
                   & (moving_std(vx, n_win) < s.steady_max_vx_std))
-        found = _segments(steady, t, dt, s.steady_min_duration, s.edge_trim, "steady_state",
-                          log_index)
-        segs += found
-        if not found:
-            missing["steady_state"] = (
-                f"no steady-state cornering above {s.steady_min_ay:g} m/s^2 lasting "
-                f"{s.steady_min_duration:g} s (quasi-constant r, delta, vx)")
+        add("steady_state", steady, s.steady_min_duration, s.edge_trim,
+            f"no steady-state cornering above {s.steady_min_ay:g} m/s^2 lasting "
+            f"{s.steady_min_duration:g} s (quasi-constant r, delta, vx)")
         dd = savgol_derivative(np.asarray(lg["delta"]), dt, fs.savgol_window, fs.savgol_order, 1)
         ddd = savgol_derivative(np.asarray(lg["delta"]), dt, fs.savgol_window,
                                 fs.savgol_order, 2)
         rich = (moving & (moving_rms(dd, 2 * n_win) > s.transient_min_delta_dot_rms)
                 & (moving_rms(ddd, 2 * n_win) > s.transient_min_delta_ddot_rms))
-        found = _segments(rich, t, dt, s.transient_min_duration, 0.0, "transient", log_index)
-        segs += found
-        if not found:
-            missing["transient"] = (
-                f"no transient steering with RMS delta_dot > "
-                f"{s.transient_min_delta_dot_rms:g} rad/s and delta_ddot > "
-                f"{s.transient_min_delta_ddot_rms:g} rad/s^2 lasting "
-                f"{s.transient_min_duration:g} s")
+        add("transient", rich, s.transient_min_duration, 0.0,
+            f"no transient steering with RMS delta_dot > "
+            f"{s.transient_min_delta_dot_rms:g} rad/s and delta_ddot > "
+            f"{s.transient_min_delta_ddot_rms:g} rad/s^2 lasting "
+            f"{s.transient_min_duration:g} s")
         straight = (moving & (np.abs(ay) < s.straight_max_ay)
                     & (np.abs(delta_f) < s.straight_max_delta))
         if "ax" in lg:
@@ -176,13 +176,9 @@ def detect_segments(lg: Log, veh: VehicleParameters, settings: IdentificationSet
             # threshold): the two kinds stay disjoint, no sample is fitted twice
             turning = (moving & (np.abs(ay) > s.steady_min_ay) & (np.abs(ax_f) > s.turn_min_ax)
                        & ~steady)
-            found = _segments(turning, t, dt, s.turn_min_duration, s.edge_trim, "turn_accel",
-                              log_index)
-            segs += found
-            if not found:
-                missing["turn_accel"] = (
-                    f"no cornering above {s.steady_min_ay:g} m/s^2 with |ax| > "
-                    f"{s.turn_min_ax:g} m/s^2 lasting {s.turn_min_duration:g} s")
+            add("turn_accel", turning, s.turn_min_duration, s.edge_trim,
+                f"no cornering above {s.steady_min_ay:g} m/s^2 with |ax| > "
+                f"{s.turn_min_ax:g} m/s^2 lasting {s.turn_min_duration:g} s")
         else:
             missing["turn_accel"] = "the log has no 'ax'"
     else:
@@ -202,21 +198,14 @@ def detect_segments(lg: Log, veh: VehicleParameters, settings: IdentificationSet
         straight_slow = _straight_mask(lg, dt, s, fs) & (vx > s.small_slip_min_speed)
         small = (straight_slow & (kap > 0.0) & (kap < s.small_slip_max) & (ax > -0.05)
                  & ((ax > s.small_slip_min_ax) | (kap > s.small_slip_min_slip)))
-        found = _segments(small, t, dt, s.small_slip_min_duration, s.edge_trim, "small_slip",
-                          log_index)
-        segs += found
-        if not found:
-            missing["small_slip"] = (
-                f"no straight acceleration above {s.small_slip_min_speed:g} m/s with ax > "
-                f"{s.small_slip_min_ax:g} m/s^2 (or driven slip above "
-                f"{s.small_slip_min_slip:g}) and driven slip below {s.small_slip_max:g} "
-                f"lasting {s.small_slip_min_duration:g} s")
+        add("small_slip", small, s.small_slip_min_duration, s.edge_trim,
+            f"no straight acceleration above {s.small_slip_min_speed:g} m/s with ax > "
+            f"{s.small_slip_min_ax:g} m/s^2 (or driven slip above "
+            f"{s.small_slip_min_slip:g}) and driven slip below {s.small_slip_max:g} "
+            f"lasting {s.small_slip_min_duration:g} s")
         spin = straight & (kap > s.spin_min_slip)
-        found = _segments(spin, t, dt, s.spin_min_duration, s.edge_trim, "wheel_spin", log_index)
-        segs += found
-        if not found:
-            missing["wheel_spin"] = (f"no wheel spin above {s.spin_min_slip:g} slip lasting "
-                                     f"{s.spin_min_duration:g} s")
+        add("wheel_spin", spin, s.spin_min_duration, s.edge_trim,
+            f"no wheel spin above {s.spin_min_slip:g} slip lasting {s.spin_min_duration:g} s")
         coast = straight & (np.abs(kap) < s.coast_max_slip) & (ax < s.coast_max_ax)
         found = [g for g in _segments(coast, t, dt, s.coast_min_duration, s.edge_trim,
                                       "coast_down", log_index)
