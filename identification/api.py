@@ -278,14 +278,21 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                 stiffness = {k: lt_fit.estimate(f"lateral_tire.{k}").value
                              for k in ("C_alpha_front", "C_alpha_rear")}
                 # the load sensitivity: only cornering under drive or brake shows it
-                turn_segs = segs("turn_accel")
-                if turn_segs:
+                # (from logs that carry what the steady-state fit used: vy_ref, and mu_ref
+                # and the moment where it had them)
+                turn_segs = [g for g in segs("turn_accel") if logs[g.log_index].has("vy_ref")
+                             and (d.mu_ref is None or logs[g.log_index].has("mu_ref"))]
+                d_all = (tire_data(logs, st_segs + turn_segs, veh, settings,
+                                   steering=steering_for_tau) if turn_segs else None)
+                if d_all is not None and trail and d_all.tau is None:
+                    notes.append("lateral tire load sensitivity: the turn logs have no "
+                                 "aligning moment; the trail's exponent is not fitted")
+                if d_all is not None:
                     say(f"lateral tire load sensitivity on {len(turn_segs)} turn segment(s) "
                         "under drive or brake")
-                    d_all = tire_data(logs, st_segs + turn_segs, veh, settings,
-                                      steering=steering_for_tau)
-                    ls_fit = fit_load_sensitivity(d_all, len(turn_segs), veh, settings, lt_fit,
-                                                  tr_fit if trail else None, verbose)
+                    ls_fit = fit_load_sensitivity(
+                        d_all, len(turn_segs), veh, settings, lt_fit,
+                        tr_fit if trail and d_all.tau is not None else None, verbose)
                     fits.append(ls_fit)
                     notes += list(ls_fit.notes)
                     # one row per quantity: a written refit replaces the steady-state
@@ -301,15 +308,16 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                                      for k in ("C_alpha_front", "C_alpha_rear")}
                         stiffness["stiffness_load_exponent"] = ls_fit.estimate(
                             "lateral_tire.stiffness_load_exponent").value
-                        if trail:
+                        if trail and d_all.tau is not None:
                             trail = {k: ls_fit.estimate(f"lateral_tire.{k}").value
                                      for k in ("trail_front", "trail_shape_C",
                                                "trail_load_exponent")}
                 else:
+                    why = "; ".join(sorted(set(missing("turn_accel")))) or (
+                        "their logs lack vy_ref or mu_ref")
                     notes.append("lateral tire independent of the wheel load: no cornering "
-                                 "under drive or brake in the logs ("
-                                 + "; ".join(sorted(set(missing("turn_accel"))))
-                                 + "); a held turn with throttle and brake phases gives it")
+                                 f"under drive or brake in the logs ({why}); a held turn "
+                                 "with throttle and brake phases gives it")
                 # C_alpha(mu) with the law the K(mu) map shows, if it was identified here
                 n_mu = stiffness_mu_exponent(veh.longitudinal.stiffness_map, k_sources, curve)
                 scaled = {}

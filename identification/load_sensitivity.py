@@ -100,29 +100,34 @@ def fit_load_sensitivity(d: TireData, n_turn_segments: int, veh: VehicleParamete
     z = settings.uncertainty.confidence_z
     c_f0 = lateral.estimate("lateral_tire.C_alpha_front").value
     c_r0 = lateral.estimate("lateral_tire.C_alpha_rear").value
-    if d.mu_ref is not None:
-        mu = ca.DM(d.mu_ref)
-    else:
-        mu = lateral.estimate("lateral_tire.mu").value
+    est_mu = d.mu_ref is None
     shape_c, curv_e = LATERAL_TIRE_SHAPE
     n = len(d.Ff)
     order, ranges2 = _segment_ranges(d.seg_id, 2)
     seg_sorted = d.seg_id[order]
     common = {"z": z, "n_samples": n, "n_segments": d.n_segments}
 
-    # 1. forces: C_alpha front and rear with the stiffness load exponent p
-    x = ca.SX.sym("x", 3)
+    # 1. forces: C_alpha front and rear with the stiffness load exponent p (and mu, refitted
+    # too when the logs have no mu_ref: p and mu both shape how the axle saturates)
+    x = ca.SX.sym("x", 4 if est_mu else 3)
     c_f, c_r = c_f0 * ca.exp(x[0]), c_r0 * ca.exp(x[1])
+    if est_mu:
+        mu0 = lateral.estimate("lateral_tire.mu").value
+        mu = mu0 * ca.exp(x[3])
+    else:
+        mu = ca.DM(d.mu_ref)
     ff_m, fr_m = lateral_tire_model(d, veh, c_f, c_r, shape_c, curv_e, mu, load_exponent=x[2])
     res = ca.vertcat((ca.DM(d.Ff[order]) - ff_m[order]) / 1000.0,
                      (ca.DM(d.Fr[order]) - fr_m[order]) / 1000.0)
     prob = LeastSquaresProblem(x, res, max_iter=settings.tire.max_iter, verbose=verbose,
                                name="lateral_load_sensitivity_fit")
     lo, hi = STIFFNESS_EXPONENT_RANGE
-    sol = prob.solve(np.zeros(3), np.array([-3.0, -3.0, lo]), np.array([3.0, 3.0, hi]),
-                     raise_on_failure=False)
+    mu_box = [np.log(0.5), np.log(2.0)] if est_mu else [[], []]
+    sol = prob.solve(np.zeros(x.numel()), np.hstack([-3.0, -3.0, lo, mu_box[0]]),
+                     np.hstack([3.0, 3.0, hi, mu_box[1]]), raise_on_failure=False)
     cov = _cov(prob, sol, ranges2, seg_sorted, 2, settings)
     cf_v, cr_v, p_v = c_f0 * np.exp(sol.x[0]), c_r0 * np.exp(sol.x[1]), float(sol.x[2])
+    mu = float(mu0 * np.exp(sol.x[3])) if est_mu else mu
     p_sd = float(np.sqrt(cov[2, 2]))
     resid = {"Ff": rms(1000.0 * sol.residuals[:n]), "Fr": rms(1000.0 * sol.residuals[n:])}
     p_ok = bool(sol.success and 2.0 * z * p_sd < EXPONENT_MAX_CI

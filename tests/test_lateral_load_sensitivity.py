@@ -160,3 +160,33 @@ def test_known_exponents_are_recovered_from_noisy_data(tmp_path):
     assert fit.estimate("lateral_tire.C_alpha_front").value == pytest.approx(lt.C_alpha_front,
                                                                              rel=0.02)
     assert fit.estimate("lateral_tire.trail_front").value == pytest.approx(t0, rel=0.03)
+
+
+@pytest.mark.slow  # a tire identification (~10 s)
+def test_without_the_road_friction_reference_undetermined_exponents_are_not_written():
+    """As on a real car: no ``mu_ref`` in any log, so mu is refitted with the exponents.
+    From a steady-state and a turn log alone the stiffness exponent is then confounded
+    with mu (measured p 0.06 +- 0.14, q 0.93 +- 0.26): reported, marked not identifiable,
+    not written -- and the identification still succeeds."""
+    from identification_support import truth_log
+    from test_identification_recovery import settings_for_truth
+
+    from frictionlab.identification.api import identify
+    from frictionlab.identification.load_sensitivity import EXPONENT_MAX_CI
+
+    def blind(lg):
+        return Log.from_columns({k: np.asarray(lg[k]) for k in lg.columns if k != "mu_ref"})
+
+    logs = [blind(truth_log(sc, tire="magic_formula"))
+            for sc in ("steady_state", "turn_throttle_brake")]
+    res = identify(logs, load_vehicle("jaguar_s_type"), settings_for_truth(), only="tire")
+    lt = res.vehicle.lateral_tire
+    assert lt is not None
+    fit = res.fit("lateral_load_sensitivity")
+    written = fit.diagnostics["load_sensitivity"]["written"]
+    assert (lt.stiffness_load_exponent is not None) == written
+    for name in ("stiffness_load_exponent", "trail_load_exponent"):
+        est = res.parameter(f"lateral_tire.{name}")
+        narrow = est.ci95[1] - est.ci95[0] < EXPONENT_MAX_CI
+        assert written <= narrow, est  # nothing undetermined is written
+    assert any(n.startswith("lateral tire load sensitivity") for n in res.notes)
