@@ -22,7 +22,8 @@ them:
   and replaces the integrated observer's memory, so the Eq. 37 open-loop observer no
   longer drifts outside the lateral mode and the excitation gate of Fig. 13 reads the
   better slip angle;
-* ``mode``, ``mu_lower`` and ``rejected`` are the integrated estimator's.
+* ``mode``, ``mu_lower`` and ``rejected`` are the integrated estimator's (the moment
+  lower bound is reported, it does not floor the EKF's ``mu``).
 
 Why: on Magic-Formula truth the paper's observer with the identified Brush settles
 0.135 low on concrete under lateral excitation, while the EKF with the identified
