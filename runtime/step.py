@@ -14,6 +14,8 @@ Two kinds of step exist:
 * ``integrated``: the paper's integrated estimator (Table 3, Fig. 13;
   :func:`frictionlab.runtime.estimator.build_step`); the methods ``integrated``,
   ``lateral`` and ``longitudinal`` are this one step with different ``enable_*`` flags;
+  with the setting ``lateral_channel: ekf`` it contains the EKF as its lateral channel
+  (:func:`frictionlab.runtime.fusion.build_fused_step`; the EKF's settings then key it too);
 * ``ekf``: the EKF baseline (:func:`frictionlab.runtime.ekf.build_ekf_step`), method
   ``ekf``; it does not use the observer gains but its own noise settings;
 * ``ekf_force``: the same EKF measuring ``(m ay, Iz r_dot)`` instead of the aligning
