@@ -176,17 +176,23 @@ def _with_forces(d: TireData, ff, fr, noise: float, seed: int = 9) -> TireData:
                    Fr=np.asarray(fr).ravel() + rng.normal(0.0, noise, n))
 
 
+def _per_axle_case(settings):
+    """Similarity axle forces, front 36 / rear 60 kN/rad per tire, 150 N noise, and the
+    Brush fit to them."""
+    d = _axle_data()
+    c, e = LATERAL_TIRE_SHAPE
+    ff, fr = lateral_tire_model(d, VEH, 36e3, 60e3, c, e, ca.DM(d.mu_ref))
+    d = _with_forces(d, ca.evalf(ff), ca.evalf(fr), 150.0)
+    return d, fit_tire(d, VEH, settings)
+
+
 @pytest.mark.slow
 def test_fit_recovers_per_axle_stiffness_and_is_chosen():
     """Similarity axle forces with a front 0.6x as stiff as the rear (36 / 60 kN/rad per
     tire, neither the Jaguar's 33 kN/rad), 150 N noise: both stiffnesses within 2 % and
     inside their 95 % intervals, and the family beats the one-stiffness Brush."""
     settings = _settings()
-    d = _axle_data()
-    c, e = LATERAL_TIRE_SHAPE
-    ff, fr = lateral_tire_model(d, VEH, 36e3, 60e3, c, e, ca.DM(d.mu_ref))
-    d = _with_forces(d, ca.evalf(ff), ca.evalf(fr), 150.0)
-    brush = fit_tire(d, VEH, settings)
+    d, brush = _per_axle_case(settings)
     fit = fit_lateral_tire(d, VEH, settings, brush)
     for name, true in (("lateral_tire.C_alpha_front", 36e3), ("lateral_tire.C_alpha_rear",
                                                                60e3)):
@@ -201,11 +207,7 @@ def test_an_unconverged_lateral_tire_fit_keeps_the_brush_and_does_not_fail():
     """The similarity fit is optional: stopped at its iteration limit (max_iter 1) it
     returns unconverged, is not chosen whatever its residual, and says why."""
     settings = _settings()
-    d = _axle_data()
-    c, e = LATERAL_TIRE_SHAPE
-    ff, fr = lateral_tire_model(d, VEH, 36e3, 60e3, c, e, ca.DM(d.mu_ref))
-    d = _with_forces(d, ca.evalf(ff), ca.evalf(fr), 150.0)
-    brush = fit_tire(d, VEH, settings)
+    d, brush = _per_axle_case(settings)
     few = replace(settings, tire=replace(settings.tire, max_iter=1))
     fit = fit_lateral_tire(d, VEH, few, brush)
     assert not fit.success
