@@ -76,7 +76,7 @@ from frictionlab.models.lateral_plant import (
     lateral_model,
     wheel_loads,
 )
-from frictionlab.models.parameters import VehicleParameters
+from frictionlab.models.parameters import GRAVITY, VehicleParameters
 from frictionlab.models.vehicle import body_sideslip
 from frictionlab.runtime.estimator import FLAG_NAMES, MEAS_NAMES
 from frictionlab.runtime.gate import gate_memory_names, with_glitch_gate
@@ -100,10 +100,11 @@ __all__ = ["MEASUREMENTS", "EKFSettings", "EKFStep", "build_ekf_step", "default_
 
 
 
-def memory_names() -> tuple[str, ...]:
-    """Names of the EKF memory vector, in order (``P`` row-major, 2 x 2)."""
+def memory_names(accel_floor: bool = False) -> tuple[str, ...]:
+    """Names of the EKF memory vector, in order (``P`` row-major, 2 x 2); with
+    ``accel_floor`` (:attr:`EKFSettings.accel_floor` > 0) the low-passed ``ax`` last."""
     return ("initialized", "alpha_f", "mu", "P_aa", "P_am", "P_ma", "P_mm", *FILTER_NAMES,
-            "mode")
+            "mode", *(("ax_lp",) if accel_floor else ()))
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     if n_sub < 1:
         raise UserInputError(f"n_sub must be >= 1, got {n_sub}")
     dt_max = n_sub * RK4_GAP_LIMIT / lam
-    names = memory_names()
+    names = memory_names(ekf.accel_floor > 0.0)
     idx = {n: i for i, n in enumerate(names)}
     nf = len(FILTER_NAMES)
     bank = filter_bank(cfg)
@@ -353,6 +354,19 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
             alpha_lim = ca.fmin(1.0, ekf.slide_cap * ca.atan(1.0 / theta1))
     alpha_out = clip(alpha1, -alpha_lim, alpha_lim)
     mu_hat = clip(mu1, cfg.mu_min, cfg.mu_max)
+    extra = {}
+    if ekf.accel_floor > 0.0:
+        # the tires cannot carry more than mu times the load: sqrt(ax^2 + ay^2) <= mu g
+        # (flat road, no downforce), so braking into a corner at 0.6 g rules out mu = 0.1
+        # whatever the tire model says (the force-only filter read its model error as such
+        # a mu on the track log); both accelerations low-passed at the filter bandwidth
+        # (ay by the bank, ax first order), so that noise and single spikes do not lift it
+        a_lp = 1.0 - ca.exp(-2.0 * math.pi * cfg.filter_bandwidth * dt_c)
+        ax_lp = ca.if_else(first, m_["ax"], M["ax_lp"] + a_lp * (m_["ax"] - M["ax_lp"]))
+        ay_f = bank.signals(xf1, m_, f_["has_delta_dot"])["ay"]
+        floor = ca.fmin(ekf.accel_floor * ca.sqrt(ax_lp**2 + ay_f**2) / GRAVITY, cfg.mu_max)
+        mu_hat = ca.if_else(valid, ca.fmax(mu_hat, floor), mu_hat)
+        extra["ax_lp"] = ax_lp
     p_aa = clip(P2[0, 0], ekf.p_min, ekf.p_alpha_max)
     p_mm = clip(P2[1, 1], ekf.p_min, ekf.p_mu_max)
     lim = 0.999 * ca.sqrt(p_aa * p_mm)
@@ -360,7 +374,7 @@ def build_ekf_step(veh: VehicleParameters, settings: EstimatorSettings, ekf: EKF
     mode = ca.if_else(update_on, float(LATERAL), float(OPEN_LOOP))
 
     new = {"initialized": 1.0, "alpha_f": alpha_out, "mu": mu_hat, "P_aa": p_aa,
-           "P_am": p_am, "P_ma": p_am, "P_mm": p_mm, "mode": mode}
+           "P_am": p_am, "P_ma": p_am, "P_mm": p_mm, "mode": mode, **extra}
     new.update(dict(zip(FILTER_NAMES, ca.vertsplit(xf1), strict=True)))
     mem_next = ca.vertcat(*[new[n] for n in names])
     # mu_std: the filter's own standard deviation of mu (the clipped P_mu); beta_hat from

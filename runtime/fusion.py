@@ -17,7 +17,15 @@ them:
   longitudinal modes (``long_small_slip``, ``long_large_slip``) the integrated estimate
   is the output and the EKF's ``mu`` is set to it (its covariance is kept), so a corner
   after a straight starts from the longitudinal estimate.  In ``open_loop`` the
-  integrated estimator holds its estimate and the EKF runs on by itself;
+  integrated estimator holds its estimate and, when it has its longitudinal estimators
+  (method ``integrated`` with wheel speeds), the EKF's ``mu`` is held with it: the
+  switching found no excitation there, and an EKF left to run on such samples drifts on
+  the tire model's error (Magic-Formula ``daily_driving``, lane changes at a front
+  utilisation of about 0.1: from 0.89 to 0.6 in 5 s on a 0.925 road).  The drifted
+  estimate fed back: a lower ``mu`` gives a larger slip angle, which opened the lateral
+  gate, which reported the drifted ``mu`` (``docs/estimator.md``, "Lateral channel").
+  With the lateral channel alone (method ``lateral``) the held value is the EKF's own,
+  and the EKF runs on by itself there: measured, that is the better of the two for it;
 * **slip angle**: the EKF's ``alpha_f`` (and ``beta``) is the output in every mode
   and replaces the integrated observer's memory, so the Eq. 37 open-loop observer no
   longer drifts outside the lateral mode and the excitation gate of Fig. 13 reads the
@@ -56,16 +64,17 @@ def fused_memory(integrated: StepFunction, ekf: EKFStep) -> tuple[str, ...]:
 
 
 def _fuse(integrated: StepFunction, ekf: EKFStep) -> ca.Function:
-    """``fuse(i_next, i_out, e_next, e_out) -> (mem_next, out)`` (see the module notes)."""
+    """``fuse(i_next, i_out, e_next, e_out, flags) -> (mem_next, out)`` (see the module
+    notes)."""
     n_i, n_e, n_o = len(integrated.memory), len(ekf.memory), len(OUT_NAMES)
     i_next, e_next = ca.SX.sym("i_next", n_i), ca.SX.sym("e_next", n_e)
     i_out, e_out = ca.SX.sym("i_out", n_o), ca.SX.sym("e_out", n_o)
+    flags = ca.SX.sym("flags", len(FLAG_NAMES))
+    f_ = {n: flags[k] > 0.5 for k, n in enumerate(FLAG_NAMES)}
     ii = {n: k for k, n in enumerate(integrated.memory)}
     ie = {n: k for k, n in enumerate(ekf.memory)}
     mode = i_out[_OUT["mode"]]
     lateral = ca.logic_or(ca.fabs(mode - LATERAL) < 0.5, ca.fabs(mode - ALIGNING_PEAK) < 0.5)
-    follows = ca.logic_or(ca.fabs(mode - LONG_SMALL_SLIP) < 0.5,
-                          ca.fabs(mode - LONG_LARGE_SLIP) < 0.5)
 
     mu_hat = ca.if_else(lateral, e_out[_OUT["mu_hat"]], i_out[_OUT["mu_hat"]])
     # the EKF's P_mu knows the measurement noise, not the tire-model error (a bias, not
@@ -76,8 +85,16 @@ def _fuse(integrated: StepFunction, ekf: EKFStep) -> ca.Function:
     i_new[ii["mu"]] = mu_hat
     i_new[ii["alpha_f"]] = e_out[_OUT["alpha_f_hat"]]
 
-    # while a longitudinal estimator is active the EKF carries its estimate (its own
-    # covariance is kept: it knows how much the lateral measurements have said)
+    # outside the lateral modes the EKF carries the integrated estimate: a longitudinal
+    # estimator's, or the held one where the switching found no excitation, if there are
+    # longitudinal estimators to hold it (its own covariance is kept: it knows how much
+    # the lateral measurements have said); the lateral channel alone lets it run on
+    longitudinal = ca.logic_and(
+        f_["has_wheel_speeds"],
+        ca.logic_or(f_["enable_long_small_slip"], f_["enable_long_large_slip"]))
+    follows = ca.logic_and(ca.logic_not(lateral), ca.logic_or(
+        longitudinal, ca.logic_or(ca.fabs(mode - LONG_SMALL_SLIP) < 0.5,
+                                  ca.fabs(mode - LONG_LARGE_SLIP) < 0.5)))
     e_new = [e_next[k] for k in range(n_e)]
     e_new[ie["mu"]] = ca.if_else(follows, i_out[_OUT["mu_hat"]], e_next[ie["mu"]])
 
@@ -86,9 +103,9 @@ def _fuse(integrated: StepFunction, ekf: EKFStep) -> ca.Function:
     out[_OUT["mu_std"]] = mu_std
     out[_OUT["alpha_f_hat"]] = e_out[_OUT["alpha_f_hat"]]
     out[_OUT["beta_hat"]] = e_out[_OUT["beta_hat"]]
-    return ca.Function("fuse", [i_next, i_out, e_next, e_out],
+    return ca.Function("fuse", [i_next, i_out, e_next, e_out, flags],
                        [ca.vertcat(*i_new, *e_new), ca.vertcat(*out)],
-                       ["i_next", "i_out", "e_next", "e_out"], ["mem_next", "out"],
+                       ["i_next", "i_out", "e_next", "e_out", "flags"], ["mem_next", "out"],
                        {"cse": True})
 
 
@@ -114,7 +131,7 @@ def build_fused_step(integrated: StepFunction, ekf: EKFStep) -> StepFunction:
     i_next, i_out = integrated.function(mem[:n_i], meas, flags, dt)
     e_next, e_out = ekf.function(mem[n_i:], meas, flags, dt)
     fuse = _fuse(integrated, ekf)
-    mem_next, out = fuse(i_next, i_out, e_next, e_out)
+    mem_next, out = fuse(i_next, i_out, e_next, e_out, flags)
     fn = ca.Function("step", [mem, meas, flags, dt], [mem_next, out],
                      ["mem", "meas", "flags", "dt"], ["mem_next", "out"])
     init = np.concatenate([integrated.initial_memory, ekf.initial_memory])

@@ -160,6 +160,10 @@ class EKFSettings:
         "lateral_tire: tan alpha_f / tan of its peak angle) below which the update leaves "
         "mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
         "disables", "ge": 0.0, "le": 1.0})
+    accel_floor: float = field(default=0.0, metadata={
+        "unit": "-", "doc": "mu_hat is kept at or above accel_floor |ay| / g, ay the "
+        "filtered lateral acceleration (the tires cannot carry more than mu times the "
+        "load); 0 disables", "ge": 0.0, "le": 1.0})
 
 
 def default_ekf_settings() -> EKFSettings:

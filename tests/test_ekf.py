@@ -298,3 +298,44 @@ def test_quality_flags_hold_and_reset(ekf, simulated):
     assert np.all(est.mu_hat[2000:2100] == est.mu_hat[1999])
     with pytest.raises(UserInputError, match="quality"):
         ekf.run(res.log, SimpleNamespace(hold=hold[:10], reset=reset[:10]))
+
+
+@pytest.mark.slow  # one simulation (cached) and two EKF runs of ~1500 steps
+def test_the_friction_floor_holds_and_does_nothing_above_it(simulated):
+    """``accel_floor``: mu_hat >= f sqrt(ax_lp^2 + ay_f^2)/g on every valid sample (the
+    tires cannot carry more than mu times the load), with the filtered accelerations the
+    step keeps in its memory; where the estimate without it is above the floor, the floor
+    changes nothing until it first binds."""
+    from dataclasses import replace
+
+    from frictionlab.models.parameters import GRAVITY
+
+    veh, s, e = _setup()
+    assert e.accel_floor == 0.9  # the packaged value (docs/ekf.md)
+    # a filter sure of a far too low mu on a high-friction road (start at mu_min with its
+    # variance and random walk at their floors): the floor must lift mu_hat
+    s = replace(s, mu_init=s.mu_min)
+    e = replace(e, p0_mu=1e-12, q_mu=1e-12)
+    _, res = simulated("lateral_excitation", tire=BRUSH)
+    meas, has_w, has_dd = measurement_matrix(res.log)
+    n = len(res.log["t"]) // 2
+    flags = np.tile(method_flags("ekf", has_w, has_dd), (n, 1))
+    dt = sample_intervals(res.log["t"], 0.01)[:n]
+    floored = EKFEstimator(veh, s, e)
+    est, mem = floored.run_arrays(meas[:n], flags, dt, return_memory=True)
+    free = EKFEstimator(veh, s, replace(e, accel_floor=0.0)).run_arrays(meas[:n], flags, dt)
+    names = list(floored.memory_names)
+    ax_lp, ay_f = mem[:, names.index("ax_lp")], mem[:, names.index("y1")]
+    floor = np.minimum(0.9 * np.hypot(ax_lp, ay_f) / GRAVITY, s.mu_max)
+    valid = meas[:n, MEAS_NAMES.index("vx")] > s.min_speed
+    mu = est[:, 0]
+    assert np.all(mu[valid] >= floor[valid] - 1e-12)
+    # it bound: without it the estimate sat below the floor on many samples
+    below = valid & (free[:, 0] < floor - 0.05)
+    assert below.sum() > 50
+    # before it first binds the two runs are the same filter
+    first = int(np.argmax(valid & (free[:, 0] < floor)))
+    np.testing.assert_array_equal(mu[:first], free[:first, 0])
+    # the filtered ax is a low-pass of the measured one (no lag beyond ~0.1 s at 8 Hz)
+    ax = meas[:n, MEAS_NAMES.index("ax")]
+    assert np.abs(ax_lp - ax).mean() < np.abs(ax - ax.mean()).mean()

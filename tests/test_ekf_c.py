@@ -95,7 +95,8 @@ def test_per_sample_calls_equal_the_batch_and_return_memory(ekf_lib, ekf_casadi,
 def test_manifest_records_the_ekf_step(ekf_lib):
     m = json.loads((ekf_lib / "manifest.json").read_text())
     assert m["kind"] == "ekf"
-    assert m["layout"]["memory"] == list(memory_names() + gate_memory_names())
+    floor = _setup()[2].accel_floor > 0.0  # the layout of the packaged settings
+    assert m["layout"]["memory"] == list(memory_names(floor) + gate_memory_names())
     assert set(m["inputs_sha256"]) == {"vehicle", "estimator", "ekf"}  # no observer gains
     assert m["substeps"]["n_sub"] >= 1 and m["substeps"]["dt_max"] > 0.01
     assert {"dims", "init", "step1", "run", "step1p"} <= set(m["functions"])

@@ -15,7 +15,13 @@ from frictionlab.runtime.api import Estimator, measurement_matrix, method_flags
 from frictionlab.runtime.codegen import BuildInputs, ensure_build
 from frictionlab.runtime.fusion import EKF_PREFIX
 from frictionlab.runtime.layout import OUT_NAMES
-from frictionlab.runtime.modes import ALIGNING_PEAK, LATERAL, LONG_LARGE_SLIP, LONG_SMALL_SLIP
+from frictionlab.runtime.modes import (
+    ALIGNING_PEAK,
+    LATERAL,
+    LONG_LARGE_SLIP,
+    LONG_SMALL_SLIP,
+    OPEN_LOOP,
+)
 from frictionlab.runtime.step import StepInputs
 from frictionlab.settings_files import load_estimator_settings
 
@@ -26,19 +32,25 @@ def _ekf_channel() -> BuildInputs:
                        dataclasses.replace(base.settings, lateral_channel="ekf"))
 
 
-@pytest.fixture(scope="module")
-def trace(simulated):
-    """Memory after and output of every sample of ``daily_driving`` (lateral,
-    aligning-peak, small-slip and open-loop modes) with the EKF channel (CasADi)."""
+def _run(simulated, method: str):
+    """Memory after and output of every sample of ``daily_driving`` with the EKF channel
+    (CasADi), for the flags of ``method``."""
     step = _ekf_channel().build_step()
     _, res = simulated("daily_driving")
     meas, has_w, has_dd = measurement_matrix(res.log)
-    flags = np.tile(method_flags("integrated", has_w, has_dd), (len(meas), 1))
+    flags = np.tile(method_flags(method, has_w, has_dd), (len(meas), 1))
     n = len(meas)
     mem, out = step.function.mapaccum(n)(step.initial_memory, meas.T, flags.T,
                                          np.full(n, 0.01))
     idx = {name: i for i, name in enumerate(step.memory)}
     return step, np.asarray(mem), np.asarray(out), idx
+
+
+@pytest.fixture(scope="module")
+def trace(simulated):
+    """``daily_driving`` (lateral, aligning-peak, small-slip and open-loop modes) through
+    the integrated method with the EKF channel."""
+    return _run(simulated, "integrated")
 
 
 def test_the_key_is_optional_and_checked(tmp_path):
@@ -72,12 +84,16 @@ def test_the_lateral_modes_report_the_ekf_and_the_longitudinal_ones_lead_it(trac
     mu_hat = out[OUT_NAMES.index("mu_hat")]
     reports = np.isin(np.round(mode), (LATERAL, ALIGNING_PEAK))
     leads = np.isin(np.round(mode), (LONG_SMALL_SLIP, LONG_LARGE_SLIP))
-    assert reports.sum() > 100 and leads.sum() > 100  # both kinds of samples are there
-    # one estimate: the integrated memory holds what is reported (exact: assignments),
-    # the EKF's is it where the EKF reports and where a longitudinal estimator leads
+    held = np.round(mode) == OPEN_LOOP
+    # every kind of sample is there
+    assert reports.sum() > 100 and leads.sum() > 100 and held.sum() > 100
+    # one estimate: the integrated memory and the EKF's hold what is reported (exact:
+    # assignments) -- where the EKF reports, where a longitudinal estimator leads, and
+    # where the switching holds (the EKF does not run on unexcited samples by itself)
     np.testing.assert_array_equal(mem[idx["mu"]], mu_hat)
-    np.testing.assert_array_equal(mem[idx[EKF_PREFIX + "mu"]][reports | leads],
-                                  mu_hat[reports | leads])
+    np.testing.assert_array_equal(mem[idx[EKF_PREFIX + "mu"]], mu_hat)
+    held_next = np.flatnonzero(held[1:] & held[:-1]) + 1
+    np.testing.assert_array_equal(mu_hat[held_next], mu_hat[held_next - 1])
     # the slip angle is the EKF's in every mode, and the integrated observer starts from it
     alpha = out[OUT_NAMES.index("alpha_f_hat")]
     np.testing.assert_array_equal(mem[idx[EKF_PREFIX + "alpha_f"]], alpha)
@@ -87,6 +103,21 @@ def test_the_lateral_modes_report_the_ekf_and_the_longitudinal_ones_lead_it(trac
     std = out[OUT_NAMES.index("mu_std")]
     assert np.all(std[reports] ** 2 >= mem[idx[EKF_PREFIX + "P_mm"]][reports])
     np.testing.assert_allclose(std[~reports] ** 2, mem[idx["mu_var"]][~reports], rtol=1e-12)
+
+
+@pytest.mark.slow  # ~2000 CasADi steps
+def test_with_the_lateral_channel_alone_the_ekf_runs_on_where_the_switching_holds(
+        simulated):
+    # method lateral: no longitudinal estimator holds mu, so the EKF is not pinned
+    _, mem, out, idx = _run(simulated, "lateral")
+    mode = np.round(out[OUT_NAMES.index("mode")])
+    mu_hat = out[OUT_NAMES.index("mu_hat")]
+    held = mode == OPEN_LOOP
+    assert held.sum() > 100 and (mode == LATERAL).sum() > 100
+    ekf_mu = mem[idx[EKF_PREFIX + "mu"]]
+    # where the EKF reports, one estimate; where the switching holds, the EKF moves on
+    np.testing.assert_array_equal(ekf_mu[mode == LATERAL], mu_hat[mode == LATERAL])
+    assert np.mean(np.abs(ekf_mu[held] - mu_hat[held]) > 1e-3) > 0.5
 
 
 @pytest.mark.slow

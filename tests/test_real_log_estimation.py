@@ -3,14 +3,14 @@ on the log, then ``estimate`` with the identified vehicle (force-only: the log h
 steering torques and no wheel speeds).  Skipped when ``../shared`` is absent.
 
 Measured 2026-12-17 (``python bench/stanford.py``; the same through this CLI route):
-median mu_hat 1.130 at >= 0.8 g (target 1.0-1.3: met); sideslip RMSE 0.549 deg (target
+median mu_hat 1.131 at >= 0.8 g (target 1.0-1.3: met); sideslip RMSE 0.528 deg (target
 0.6 deg: met; the dataset's own linear KF 0.89 deg, beta = 0 1.69 deg).  What made the
 difference (``docs/ekf.md``): the log's front axle is about 0.6 times as stiff as its
 rear (``test_the_front_axle_is_softer_than_the_one_shared_tire``), which one Brush tire
 cannot express; ``identify`` now writes a per-axle similarity ``lateral_tire`` (residual
 326 N against the Brush's 565 N) and the force-only EKF uses it (0.651 deg before).  Its
 curve shape C = 1.65 is fixed, not identified (this log cannot tell C apart): with C = 1.3
-through the same route the RMSE is 0.875 deg, so the margin rests on that choice.
+through the same route the RMSE is 0.736 deg, so the margin rests on that choice.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def test_identify_then_estimate_on_the_track_log(tmp_path, capsys):
     assert 1.0 <= np.median(est.mu_hat[util >= 0.8]) <= 1.3
     beta_ref = np.arctan2(log["vy_ref"], log["vx"])
     rmse = np.degrees(np.sqrt(np.mean((est.beta_hat - beta_ref) ** 2)))
-    assert rmse <= 0.6  # the target (measured 0.549 deg)
+    assert rmse <= 0.6  # the target (measured 0.528 deg)
 
 
 def test_the_front_axle_is_softer_than_the_one_shared_tire():

@@ -14,3 +14,4 @@ p_mu_max: 0.25             # sigma 0.5 = half the mu range: P_mu never grows bey
 r_yaw_moment: 400.0        # N m: force-only measurement Iz r_dot (method force); Iz x 0.2 rad/s^2
 slide_cap: 1.0             # |alpha_f| <= 1.0 x the Brush full-sliding angle at mu_hat (docs/ekf.md)
 mu_gate: 0.0               # no mu-update gate (measured: no gain on the real track log)
+accel_floor: 0.9           # mu_hat >= 0.9 sqrt(ax^2 + ay^2)/g, filtered (docs/ekf.md, "Friction floor")
