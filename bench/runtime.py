@@ -18,12 +18,24 @@ also in the environment as it is) and of
 integrated step with ``lateral_channel: ekf`` (runtime/fusion.py) and its time over the
 plain integrated batch, alternating in each round.
 
-Usage: ``python bench/runtime.py [--samples N] [--gains NAME]``
+``noop_call``: a no-op C function of the per-sample signature (``int f(double* const*
+p)``) called through the binding of the per-sample call (``one_pointer_call``: the floor
+of any ctypes call of it), through the conventional one (``CDLL``, ``argtypes``
+``[c_void_p]``, an integer address) and, where cffi happens to be installed, through
+cffi's ABI mode (``noop_call_cffi_abi_us``, for comparison), in the same rounds as the
+per-sample loop and the C batch over the same samples (``per_step_rounds``, with the
+per-sample time beyond the batch's), so that the per-sample figure can be read against
+the machine.  ``ctypes_per_step`` is the loop ``nat.step(mem, meas[i], flags[i], 0.01)``
+(the caller's row views included, as before); ``ctypes_per_step_prebuilt_rows`` the same
+calls on rows taken beforehand (the call alone).
+
+Usage: ``python bench/runtime.py [--samples N] [--gains NAME] [--repeat R]``
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import os
 import platform
@@ -40,6 +52,7 @@ import numpy as np
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.runtime.api import EKFEstimator, Estimator, measurement_matrix, method_flags
 from frictionlab.runtime.codegen import CFLAGS, BuildInputs, ensure_build, find_compiler
+from frictionlab.runtime.native import one_pointer_call
 from frictionlab.settings_files import load_ekf_settings, load_estimator_settings
 from frictionlab.simulator.api import load_simulator_settings, simulate
 
@@ -150,6 +163,55 @@ def _plain_c_loop(build: Path, meas: np.ndarray, flags: np.ndarray, dt: np.ndarr
                                         check=True).stdout.split()[0])
 
 
+NOOP_C = "int frictionlab_noop(double* const* p) { (void)p; return 0; }\n"
+
+
+def _noop_timers(tmp: Path, m: int):
+    """Timers of ``m`` calls of a no-op C function of the per-sample signature, compiled
+    with the library's flags: through :func:`one_pointer_call` with a prebuilt ``byref``
+    (how the per-sample call is made), through ``CDLL`` with ``argtypes=[c_void_p]``
+    and an integer address (the conventional binding) and, if cffi is importable, through
+    cffi's ABI mode with a prebuilt ``double*[6]`` (else None); each returns seconds per
+    call."""
+    src, lib_path = tmp / "noop.c", tmp / "libnoop.so"
+    src.write_text(NOOP_C)
+    subprocess.run([find_compiler(), *CFLAGS, str(src), "-o", str(lib_path)], check=True)
+    lib = ctypes.CDLL(str(lib_path))
+    args = (ctypes.c_void_p * 6)()
+    fast, ref = one_pointer_call(lib, "frictionlab_noop"), ctypes.byref(args)
+    plain = lib.frictionlab_noop
+    plain.restype, plain.argtypes = ctypes.c_int, [ctypes.c_void_p]
+    addr = ctypes.addressof(args)
+
+    def t_fast():
+        t0 = time.perf_counter()
+        for _ in range(m):
+            fast(ref)
+        return (time.perf_counter() - t0) / m
+
+    def t_plain():
+        t0 = time.perf_counter()
+        for _ in range(m):
+            plain(addr)
+        return (time.perf_counter() - t0) / m
+
+    try:  # for comparison only: cffi is no dependency of frictionlab
+        import cffi
+    except ImportError:
+        return t_fast, t_plain, None
+    ffi = cffi.FFI()
+    ffi.cdef("int frictionlab_noop(double* const* p);")
+    c_fn, c_args = ffi.dlopen(str(lib_path)).frictionlab_noop, ffi.new("double*[6]")
+
+    def t_cffi():
+        t0 = time.perf_counter()
+        for _ in range(m):
+            c_fn(c_args)
+        return (time.perf_counter() - t0) / m
+
+    return t_fast, t_plain, t_cffi
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=360_000)
@@ -204,7 +266,28 @@ def main() -> None:
                 for i in range(m):
                     nat.step(mem, meas[i], flags[i], 0.01)
 
-            t_step = _best(per_step, args.repeat) / m * n
+            rows, flag_rows = list(meas[:m]), list(flags[:m])
+
+            def per_step_rows():
+                for r, f in zip(rows, flag_rows, strict=True):
+                    nat.step(mem, r, f, 0.01)
+
+            def batch_rows():  # the C batch over the same samples, for the round's load
+                est.run_arrays(meas[:m], flags[:m], dt[:m])
+
+            # the per-sample loops, the batch over the same samples and the no-op calls
+            # alternate: each round sees one load
+            noop_fast, noop_plain, noop_cffi = _noop_timers(tmp, m)
+            step_rounds = []
+            for _ in range(args.repeat):
+                step_rounds.append((_best(per_step, 1) / m, _best(per_step_rows, 1) / m,
+                                    noop_fast(), noop_plain(),
+                                    noop_cffi() if noop_cffi else float("nan"),
+                                    _best(batch_rows, 1) / m))
+            t_step = min(r[0] for r in step_rounds) * n
+            t_step_rows = min(r[1] for r in step_rounds) * n
+            t_noop, t_noop_plain, t_noop_cffi = (min(r[k] for r in step_rounds)
+                                                 for k in (2, 3, 4))
             est.reset()
 
             def api_step():
@@ -269,9 +352,21 @@ def main() -> None:
         return {"seconds": t, "samples_per_s": n / t, "us_per_step": 1e6 * t / n}
 
     for key, t in (("c_batch", t_batch), ("ctypes_per_step", t_step),
+                   ("ctypes_per_step_prebuilt_rows", t_step_rows),
                    ("estimator_step", t_api), ("casadi_mapaccum", t_cas),
                    ("casadi_function_per_step", t_call), ("plain_c_loop", t_c)):
         result[key] = timing(t)
+    result["noop_call_us"] = 1e6 * t_noop
+    result["noop_call_cdll_argtypes_us"] = 1e6 * t_noop_plain
+    result["noop_call_cffi_abi_us"] = None if noop_cffi is None else 1e6 * t_noop_cffi
+    result["per_step_rounds"] = {
+        key: [None if r[k] != r[k] else 1e6 * r[k] for r in step_rounds]
+        for k, key in enumerate(("ctypes_per_step_us", "ctypes_per_step_prebuilt_rows_us",
+                                 "noop_call_us", "noop_call_cdll_argtypes_us",
+                                 "noop_call_cffi_abi_us", "c_batch_us"))}
+    # what the per-sample loop costs beyond the C step (the batch of the same round)
+    result["per_step_rounds"]["ctypes_per_step_minus_c_batch_us"] = [
+        1e6 * (r[0] - r[5]) for r in step_rounds]
     result["ratio_batch_over_plain_c"] = t_batch / t_c
     result["rounds"] = {
         "c_batch_us_per_step": [1e6 * r[0] / n for r in rounds],

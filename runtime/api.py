@@ -298,6 +298,7 @@ class Estimator:
             self._native = NativeEstimator(self.build.folder, self._inputs.key())
             self.memory_names = tuple(self.build.manifest["layout"]["memory"])
             self._initial = self._native.initial_memory()
+            self.step = self._bound_native_step()
         else:
             self._step = step if step is not None else self._inputs.build_step()
             self.memory_names = self._step.memory
@@ -340,6 +341,20 @@ class Estimator:
         mem, out = self._step.function(self._mem, meas, flags, dt)
         self._mem = np.asarray(mem).ravel()
         return np.asarray(out).ravel()
+
+    def _bound_native_step(self):
+        """:meth:`step` of the C backend with the native call and the default flags
+        looked up once (an instance attribute: about 0.1 us less per call than the
+        method).  It reads ``_mem`` per call, so :meth:`reset` takes effect; after
+        :meth:`close` it raises (the library was closed)."""
+        native_step, default, this = self._native.step, self._default_flags(), self
+
+        def step(meas: np.ndarray, dt: float, flags: np.ndarray | None = None) -> np.ndarray:
+            return native_step(this._mem, meas, default if flags is None else flags,
+                               dt).copy()
+
+        step.__doc__ = Estimator.step.__doc__
+        return step
 
     def _default_flags(self) -> np.ndarray:
         flags = getattr(self, "_flags_default", None)

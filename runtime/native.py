@@ -10,9 +10,11 @@ loads a build of any step (the integrated estimator or the EKF: ``manifest["kind
 since both have the same C API.
 
 The per-sample call (:meth:`NativeEstimator.step`) is bound once: ``meas``, ``flags``
-and ``dt`` are copied into buffers owned by the object, and ``<prefix>_step1p`` gets a
-single pointer to a prebuilt array of the six argument pointers, so ctypes converts
-one argument per call instead of six (docs/deploy.md, "The per-sample call").
+and ``dt`` are copied into one buffer owned by the object through memoryviews (whose
+slice assignment checks the format and shape and copies in one step), and
+``<prefix>_step1p`` gets a single prebuilt reference to an array of the six argument
+pointers, so ctypes converts one argument per call instead of six; that one symbol is
+called without releasing the GIL (docs/deploy.md, "The per-sample call").
 """
 
 from __future__ import annotations
@@ -52,7 +54,6 @@ def library_modified(lib: Path, manifest_path: Path) -> LibraryModifiedError:
 
 _FUNCTIONS = ("dims", "init", "step1", "run")
 _LAYOUT = ("memory", "measurements", "flags", "outputs")
-_F64 = np.dtype(np.float64)
 
 
 def _malformed(path: Path, problem: str) -> LibraryMismatchError:
@@ -123,6 +124,24 @@ def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_DOUBLE_P)
 
 
+def one_pointer_call(lib: ctypes.CDLL, name: str):
+    """The function ``int name(double* const* p)`` of the loaded ``lib``, bound for the
+    per-sample call: to be called with one prebuilt ``ctypes.byref`` of a pointer array.
+
+    It is taken from a :class:`ctypes.PyDLL` view of the same handle (no second
+    ``dlopen``), so the GIL stays held during the call (a one-sample step takes about
+    1 us), which saves ctypes' release and re-acquisition of the GIL; and it has no
+    ``argtypes``, so ctypes passes the prebuilt ``byref`` as it is, with no conversion.
+    Together about 0.16 us less per call than ``CDLL`` with ``argtypes=[c_void_p]`` and
+    an integer address (0.26 against 0.42 us for a no-op function; docs/deploy.md, "The
+    per-sample call").  Only for that use: an argument of any other type would be
+    converted by ctypes' defaults, unchecked.
+    """
+    fn = getattr(ctypes.PyDLL(lib._name, handle=lib._handle), name)
+    fn.restype, fn.argtypes = ctypes.c_int, None
+    return fn
+
+
 class NativeEstimator:
     """A loaded estimator library (one per build; close it or use ``with``).
 
@@ -173,32 +192,37 @@ class NativeEstimator:
                                        f"from the manifest {expected}")
         self.n_mem, self.n_meas, self.n_flags, self.n_out = (int(d) for d in dims)
         self.kind = str(manifest.get("kind", "integrated"))
-        # Per-sample calls copy into buffers owned here, whose addresses sit in one
-        # prebuilt argument array {mem, meas, flags, &dt, mem_next, out}: ctypes then
-        # converts a single pointer per call (about 0.17 us) instead of six (0.45-0.6
-        # us), and numpy's .ctypes (about 1 us per array) is never called per sample.
+        # Per-sample calls copy into one buffer owned here, {meas | flags | dt}, whose
+        # addresses sit in one prebuilt argument array {mem, meas, flags, &dt, mem_next,
+        # out}: ctypes then converts a single prebuilt reference per call, and numpy's
+        # .ctypes (about 1 us per array) is never called per sample.
+        n_in = self.n_meas + self.n_flags
+        self._in1 = np.zeros(n_in + 1)
+        self._meas1, self._flags1 = self._in1[:self.n_meas], self._in1[self.n_meas:n_in]
         self._out1 = np.zeros(self.n_out)
-        self._meas1 = np.zeros(self.n_meas)
-        self._flags1 = np.zeros(self.n_flags)
-        self._shape_meas, self._shape_flags = (self.n_meas,), (self.n_flags,)
-        self._dt1 = ctypes.c_double(0.0)
-        self._args = (ctypes.c_void_p * 6)(None, self._meas1.ctypes.data,
-                                           self._flags1.ctypes.data,
-                                           ctypes.addressof(self._dt1), None,
-                                           self._out1.ctypes.data)
-        self._p_args = ctypes.addressof(self._args)
+        view = memoryview(self._in1)  # format "d", 1-D: slice assignment checks both
+        self._mv_meas, self._mv_flags, self._mv_dt = (view[:self.n_meas],
+                                                      view[self.n_meas:n_in], view[n_in:])
+        base, size = self._in1.ctypes.data, self._in1.itemsize
+        self._args = (ctypes.c_void_p * 6)(None, base, base + size * self.n_meas,
+                                           base + size * n_in, None, self._out1.ctypes.data)
+        self._p_args = ctypes.byref(self._args)  # keeps _args alive
         self._mem1: np.ndarray | None = None  # the memory array whose address is in _args
-        self.step = self._bound_step()
         if isinstance(fns.get("step1p"), str):
-            self._call1 = self._bind(fns["step1p"], ctypes.c_int, [ctypes.c_void_p])
+            self._call1 = self._bind_step1p(fns["step1p"])
         else:  # a build without the one-argument entry: step1 with the same buffers
-            args = self._args
-            step1 = self._step1
+            args, in1, i_dt, step1 = self._args, self._in1, n_in, self._step1
 
-            def call1(_p, args=args, step1=step1):
-                return step1(args[0], args[1], args[2], self._dt1.value, args[4], args[5])
+            def call1(_p, args=args, in1=in1, i_dt=i_dt, step1=step1):
+                return step1(args[0], args[1], args[2], float(in1[i_dt]), args[4], args[5])
 
             self._call1 = call1
+        self.step = self._bound_step()
+
+    def _bind_step1p(self, name: str):
+        """``<prefix>_step1p`` for the per-sample call (:func:`one_pointer_call`)."""
+        self._bind(name, ctypes.c_int, [ctypes.c_void_p])  # refuses a missing symbol
+        return one_pointer_call(self._lib, name)
 
     def _bind(self, name: str, restype, argtypes):
         try:
@@ -248,41 +272,65 @@ class NativeEstimator:
 
         ``mem`` must be a writeable C-contiguous float64 array of ``n_mem`` entries;
         ``meas`` and ``flags`` any real arrays of ``n_meas`` and ``n_flags`` entries
-        (float64 ndarrays take the fast path).  Each instance replaces this method by
-        the same code with its buffers bound as closure variables (:meth:`_bound_step`).
+        (1-D float64 arrays take the fast path), ``dt`` a real number [s].  Each
+        instance replaces this method by the same code with its buffers bound as
+        closure variables (:meth:`_bound_step`).
+
+        Raises
+        ------
+        UserInputError
+            For a ``mem``, ``meas`` or ``flags`` of another shape or a non-real dtype,
+            or a ``dt`` that is not a real number, before anything reaches C.
+        FrictionlabFailure
+            If the step returns an error code, or the library was closed.
         """
         return self._bound_step()(mem, meas, flags, dt)
 
     def _bound_step(self):
-        """:meth:`step` with every buffer and function looked up once (closure variables
-        are read faster than attributes: about 0.1 us of a 1.8 us call)."""
-        meas1, flags1, dt1, out1 = self._meas1, self._flags1, self._dt1, self._out1
-        shape_meas, shape_flags, n_meas, n_flags = (self._shape_meas, self._shape_flags,
-                                                    self.n_meas, self.n_flags)
-        p_args, vector, ndarray, f64 = self._p_args, self._vector, np.ndarray, _F64
+        """:meth:`step` with every buffer and function looked up once.
+
+        The fast path is three memoryview assignments: a slice assignment copies only
+        a buffer of the same format (``d``: native float64) and shape, so it is the
+        shape and dtype check and the copy in one (about 0.33 us for both arrays and
+        ``dt``, against 1 us for the ndarray checks and copies before); anything else
+        (another dtype, a list, a wrong shape, a ``dt`` that is not a number) raises
+        there and goes to :meth:`_copy_inputs`, which converts it or refuses it with a
+        clear error.  :meth:`close` releases the memoryviews, so that after it every
+        call takes that path, which raises: the closed library is never called.
+        """
+        mv_meas, mv_flags, mv_dt, whole = (self._mv_meas, self._mv_flags, self._mv_dt,
+                                           slice(None))
+        out1, p_args, call1, copy_inputs = (self._out1, self._p_args, self._call1,
+                                            self._copy_inputs)
         this = self
 
         def step(mem, meas, flags, dt):
             if mem is not this._mem1:
                 this._bind_memory(mem)
-            if type(meas) is ndarray and meas.dtype is f64 and meas.shape == shape_meas:
-                meas1[...] = meas
-            else:
-                meas1[...] = vector("meas", meas, n_meas)
-            if type(flags) is ndarray and flags.dtype is f64 and flags.shape == shape_flags:
-                flags1[...] = flags
-            else:
-                flags1[...] = vector("flags", flags, n_flags)
             try:
-                dt1.value = dt
-            except TypeError:
-                raise UserInputError(f"dt: {dt!r} is not a number") from None
-            if this._call1(p_args) != 0:
+                mv_meas[whole] = meas
+                mv_flags[whole] = flags
+                mv_dt[0] = dt
+            except (TypeError, ValueError):
+                copy_inputs(meas, flags, dt)
+            if call1(p_args):
                 raise FrictionlabFailure("the estimator step returned an error")
             return out1
 
         step.__doc__ = NativeEstimator.step.__doc__
         return step
+
+    def _copy_inputs(self, meas, flags, dt) -> None:
+        """The per-sample inputs off the fast path: checked (clear errors), converted
+        to float64 and copied into the buffers of the call."""
+        if self._lib is None:
+            _closed()
+        self._meas1[...] = self._vector("meas", meas, self.n_meas)
+        self._flags1[...] = self._vector("flags", flags, self.n_flags)
+        try:
+            self._mv_dt[0] = dt
+        except (TypeError, ValueError, OverflowError):
+            raise UserInputError(f"dt: {dt!r} is not a number") from None
 
     def run(self, mem: np.ndarray, meas: np.ndarray, flags: np.ndarray,
             dt: np.ndarray) -> np.ndarray:
@@ -307,6 +355,8 @@ class NativeEstimator:
         lib, self._lib = getattr(self, "_lib", None), None
         if lib is not None:
             self._call1 = self._run = self._init = _closed
+            for view in (self._mv_meas, self._mv_flags, self._mv_dt):
+                view.release()  # the per-sample fast path fails, its slow path raises
             import _ctypes
 
             try:
