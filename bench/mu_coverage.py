@@ -12,7 +12,9 @@ without torques or ``mu_ref`` (the fit gives cp l^2 and mu, as on the real track
   Brush car reaches its limit (the ``test_truth`` tread saturates only beyond 30 deg);
   ``brush_fwd_limit_true_k`` the same with the truth's K(mu) map in the base file (the
   others take the base file's Table 2 map, 11 % too stiff: a model error of the driven
-  axle's combined slip that the tire-only fit cannot see).
+  axle's combined slip).  The map is not identified in these tire-only runs, so the fit
+  scales it by a fitted ``s_K`` (``diagnostics['stiffness']``; truth over base 0.9, and
+  1 in the ``_true_k`` case).
 
 For each seed (sensor noise) the reported interval of ``mu_test_surface`` and, for
 comparison, the symmetric sandwich interval ``mu +- 1.96 sd`` (HAC / segment-cluster,
@@ -66,6 +68,11 @@ def main() -> None:
                    "saturation_ratio": diag["saturation"]["ratio"]}
             if case.tire == "brush":
                 row["cp_l2"] = _score(res.parameter("tire.cp_l2"), truth.tire.cp * truth.tire.l**2)
+                row["cp_l2"]["rel_error"] = row["cp_l2"]["value"] / (truth.tire.cp
+                                                                    * truth.tire.l**2) - 1.0
+            st = diag.get("stiffness", {})
+            row.update(k_map=st.get("k_map"), k_scale=st.get("scale"),
+                       k_scale_sd=st.get("scale_sd"), k_plug_in_rel_sd=st.get("plug_in_rel_sd"))
             rows.append(row)
             print(f"{name} seed {seed} done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
         summary = {"truth_tire": case.tire, "drive": case.drive, "maneuver": case.scenario,
@@ -82,6 +89,19 @@ def main() -> None:
                 "mean_sd": float(np.mean([g["sd"] for g in got])),
                 "mean_z": float(z.mean()), "rms_z": float(np.sqrt(np.mean(z * z))),
                 "upper_end_finite": sum(g["interval"][1] is not None for g in got)}
+            if par == "cp_l2":
+                err = np.array([g["rel_error"] for g in got])
+                summary[par].update(rms_rel_error=float(np.sqrt(np.mean(err * err))),
+                                    mean_abs_rel_error=float(np.mean(np.abs(err))),
+                                    mean_rel_sd=float(np.mean([g["sd"] / (g["value"]
+                                                                          / (1.0 + e))
+                                                               for g, e in zip(got, err,
+                                                                               strict=True)])))
+        scales = [r["k_scale"] for r in rows if r["k_scale"] is not None]
+        if scales:
+            summary["k_scale"] = {"mean": float(np.mean(scales)), "mean_sd": float(np.mean(
+                [r["k_scale_sd"] for r in rows if r["k_scale"] is not None]))}
+        summary["k_map"] = sorted({str(r["k_map"]) for r in rows})
         summary["mean_bound"] = float(np.mean([r["bound"] for r in rows]))
         summary["bound_active"] = sum(r["bound_active"] for r in rows)
         summary["mean_saturation_ratio"] = float(np.mean([r["saturation_ratio"] for r in rows]))

@@ -163,11 +163,12 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
     veh = base
     validation: dict = {}
     curve, curve_rms = base.longitudinal.stiffness_curve, {}
+    res_cov = None  # covariance of (f_r, CdA) when a coast-down is identified here
+    k_rel_sd: tuple = ()  # per K(mu) map point: relative sd if identified here, else None
 
     if "longitudinal" in groups:
         cd_segs = segs("coast_down")
         f_r, cda = veh.longitudinal.rolling_resistance, veh.longitudinal.drag_area
-        res_cov = None
         ss_segs = segs("small_slip")
         for i, rep in enumerate(reps):
             # a log without cornering and without small slip was meant for K (or is a
@@ -221,6 +222,8 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                 points.append(StiffnessPoint(mu=round(kf.plot_data["mu"], 6), K=est.value))
                 point_logs.append(names[i])
             merged, k_sources = _merge_map(veh, points, settings, point_logs)
+            k_rel_sd = _stiffness_rel_sd(merged, k_sources, points,
+                                         [kf.estimates[0].std_error for kf in by_curve[curve]])
             base_curve = base.longitudinal.stiffness_curve
             if curve != base_curve and BASE_SOURCE in k_sources:
                 loud.append(f"the K(mu) map mixes {curve} points identified here with base "
@@ -245,7 +248,8 @@ def identify(logs: list[Log], base: VehicleParameters, settings: IdentificationS
                                     settings.tire.utilisation_percentile,
                                     settings.tire.utilisation_lowpass_hz,
                                     settings.segments.min_speed)
-            tire_fit = fit_tire(d, veh, settings, verbose, utilisation=util)
+            tire_fit = fit_tire(d, veh, settings, verbose, utilisation=util,
+                                stiffness_sd=k_rel_sd or None, resistance_cov=res_cov)
             fits.append(tire_fit)
             params += list(tire_fit.estimates)
             notes += list(tire_fit.notes)
@@ -442,6 +446,21 @@ def _merge_map(veh: VehicleParameters, points: list[StiffnessPoint],
             out.append(q)
             src.append(name)
     return tuple(out), tuple(src)
+
+
+def _stiffness_rel_sd(merged, sources, points: list[StiffnessPoint],
+                      sds: list[float | None]) -> tuple[float | None, ...]:
+    """Relative standard error [-] of each point of the merged K(mu) map identified in this
+    run (of the mean where two logs gave the same mu), None for a base point (the tire
+    fit's ``stiffness_sd``)."""
+    out: list[float | None] = []
+    for q, src in zip(merged, sources, strict=True):
+        same = [sd for p, sd in zip(points, sds, strict=True) if abs(p.mu - q.mu) < 1e-9]
+        if src == BASE_SOURCE or not same or any(sd is None for sd in same):
+            out.append(None)
+        else:
+            out.append(float(np.sqrt(sum(sd * sd for sd in same))) / len(same) / q.K)
+    return tuple(out)
 
 
 def _split_validation(tr: list[Segment], settings: IdentificationSettings):

@@ -22,7 +22,7 @@ import numpy as np
 
 from frictionlab.errors import UserInputError
 from frictionlab.identification.common import delta_method, make_estimate, rms
-from frictionlab.identification.lsq import LeastSquaresProblem, covariance
+from frictionlab.identification.lsq import LeastSquaresProblem, LSSolution, covariance
 from frictionlab.identification.preprocess import (
     SLIP_CHANNELS,
     lowpass,
@@ -52,7 +52,12 @@ from frictionlab.models.longitudinal import (
     SIMILARITY_SHAPE,
     stiffness_from_mu,
 )
-from frictionlab.models.parameters import SteeringParameters, VehicleParameters
+from frictionlab.models.parameters import (
+    GRAVITY,
+    SteeringParameters,
+    StiffnessPoint,
+    VehicleParameters,
+)
 from frictionlab.models.steering import aligning_moment_sensor
 from frictionlab.models.vehicle import axle_forces_from_measurements
 
@@ -85,6 +90,13 @@ class TireData:
     cov [rad], var kappa [-]); zeros without the errors-in-variables correction."""
     slip_noise: dict
     """Raw white-noise standard deviation estimated per channel (largest over the logs)."""
+    vx: np.ndarray | None = None
+    """Filtered speed [m/s] per sample (the longitudinal force balance's drag)."""
+    ax: np.ndarray | None = None
+    """Filtered longitudinal acceleration [m/s^2] per sample, not lagged (the longitudinal
+    force balance); None when a log has no ``ax``."""
+    grade: np.ndarray | None = None
+    """Road grade [rad] per sample (zeros when the log has no ``grade``)."""
 
 
 def _moment_source(lg: Log, steering: SteeringParameters | None) -> str:
@@ -160,7 +172,9 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
                 lp("tau_s"), lp("tau_m"), steering.J_eff, steering.b_eff, steering.k,
                 tau_f=steering.coulomb_friction,
                 coulomb_width=settings.steering.coulomb_width)).ravel()
+        grade = np.asarray(lg["grade"]) if "grade" in lg else np.zeros_like(vx)
         chunk = {"delta": delta[sl], "Ff": Ff[sl], "Fr": Fr[sl],
+                 "vx": vx[sl], "ax": ax[sl] if "ax" in lg else None, "grade": grade[sl],
                  "tau": None if tau is None else tau[sl],
                  "mu": np.asarray(lg["mu_ref"])[sl] if "mu_ref" in lg else None,
                  "seg": np.full(len(delta[sl]), seg_no), "combined": combined}
@@ -192,6 +206,7 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
                     "where present", sorted(sources))
     with_tau = all(c["tau"] is not None for c in chunks)
     with_mu = all(c["mu"] is not None for c in chunks)
+    with_ax = all(c["ax"] is not None for c in chunks)
 
     def cat(k):
         return np.concatenate([c[k] for c in chunks])
@@ -204,7 +219,8 @@ def tire_data(logs: list[Log], segments: list[Segment], veh: VehicleParameters,
         mu_ref=cat("mu") if with_mu else None, seg_id=cat("seg"), n_segments=len(chunks),
         combined=all(c["combined"] for c in chunks),
         slip_cov={w: np.hstack([c[f"S_{w}"] for c in chunks]) for w in WHEELS},
-        slip_noise=noise_max)
+        slip_noise=noise_max, vx=cat("vx"), ax=cat("ax") if with_ax else None,
+        grade=cat("grade"))
 
 
 def slip_noise_term_function(veh: VehicleParameters) -> ca.Function:
@@ -260,22 +276,66 @@ def _axle_outputs(d: TireData, veh: VehicleParameters, wheel_forces: dict) -> tu
     return (front_y - yfx / L) / ca.fmax(cosd, 0.1), rear_y + yfx / L, tau
 
 
-def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu):  # noqa: E741
+def _body_x_force(d: TireData, wheel_forces: dict):
+    """Sum of the tires' longitudinal forces in the body frame [N] from per-wheel
+    ``(Fx, Fy, tau_a)`` columns: ``cos(delta) Fx - sin(delta) Fy`` on the steered front
+    wheels, ``Fx`` on the rear ones (the model side of :func:`longitudinal_balance`)."""
+    cosd, sind = ca.DM(np.cos(d.delta)), ca.DM(np.sin(d.delta))
+    total = 0.0
+    for w in WHEELS:
+        fx, fy, _ta = wheel_forces[w]
+        total = total + (cosd * fx - sind * fy if w in ("fl", "fr") else fx)
+    return total
+
+
+def _wheel_forces(d: TireData, veh: VehicleParameters, cp, l, mu, stiffness=None) -> dict:  # noqa: E741
+    """Per-wheel combined Brush ``(Fx, Fy, tau_a)`` at the measured slips and loads, with
+    ``C_kappa`` from the K(mu) map (``stiffness``: the map's K values [N], numbers or
+    CasADi expressions, one per point; None: the vehicle's)."""
+    smap = veh.longitudinal.stiffness_map
+    mus = [p.mu for p in smap]
+    if stiffness is None:
+        ck = stiffness_from_mu(mu, mus, [p.K for p in smap])
+    else:
+        # the map is linear in its K values: sum_j K_j w_j(mu), w_j the map of a unit
+        # vector (stiffness_from_mu takes numbers only)
+        ck = 0.0
+        for j, k in enumerate(stiffness):
+            ck = ck + k * stiffness_from_mu(mu, mus, [float(i == j) for i in range(len(mus))])
+    return {w: brush_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
+                                   ca.DM(d.Fz[w]), cp, l, ck) for w in WHEELS}
+
+
+def tire_model(d: TireData, veh: VehicleParameters, cp, l, mu, stiffness=None):  # noqa: E741
     """Model ``(Ff, Fr, tau_a_tot)`` [N, N, N m] matching Eq. 38 of the measurements.
 
     Per-wheel combined Brush (Eq. 34) at the measured slips and loads; see
-    :func:`_axle_outputs` for the axle sums.  ``mu``: scalar or one value per sample.
+    :func:`_axle_outputs` for the axle sums.  ``mu``: scalar or one value per sample;
+    ``stiffness``: the K(mu) map's K values [N] (one per point, may be symbolic; None:
+    the vehicle's map).
     """
-    smap = veh.longitudinal.stiffness_map
-    ck = stiffness_from_mu(mu, [p.mu for p in smap], [p.K for p in smap])
-    forces = {w: brush_combined_slip(ca.DM(d.kappa[w]), ca.DM(d.alpha[w]), mu,
-                                     ca.DM(d.Fz[w]), cp, l, ck) for w in WHEELS}
-    return _axle_outputs(d, veh, forces)
+    return _axle_outputs(d, veh, _wheel_forces(d, veh, cp, l, mu, stiffness))
+
+
+def longitudinal_balance(d: TireData, veh: VehicleParameters, rolling_resistance,
+                         drag_area):
+    """Measured sum of the tires' body-frame longitudinal forces [N] per sample (Eq. 27):
+    ``m ax + f_r m g + rho CdA vx |vx| / 2 + m g sin(grade)``, as the K fit's driven force
+    (:func:`frictionlab.identification.longitudinal.fit_stiffness`); ``rolling_resistance``
+    and ``drag_area`` may be CasADi symbols.  None when the data have no ``ax``."""
+    if d.ax is None or d.vx is None:
+        return None
+    m = veh.mass
+    grade = np.zeros_like(d.vx) if d.grade is None else d.grade
+    return (ca.DM(m * d.ax + m * GRAVITY * np.sin(grade))
+            + rolling_resistance * m * GRAVITY
+            + 0.5 * veh.longitudinal.air_density * drag_area * ca.DM(d.vx * np.abs(d.vx)))
 
 
 def slip_noise_correction(d: TireData, veh: VehicleParameters, cp: float, l: float,  # noqa: E741
-                          mu) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Second-order slip-noise terms of ``(Ff, Fr, tau_a_tot)`` [N, N, N m] at given values.
+                          mu, with_x: bool = False) -> tuple[np.ndarray, ...]:
+    """Second-order slip-noise terms of ``(Ff, Fr, tau_a_tot)`` [N, N, N m] at given values
+    (``with_x``: and of the body-frame longitudinal force sum [N], :func:`_body_x_force`).
 
     The expected measured-slip model is ``tire_model - correction``
     (:func:`slip_noise_term_function`, ``d.slip_cov``).  The terms are evaluated at the
@@ -290,7 +350,8 @@ def slip_noise_correction(d: TireData, veh: VehicleParameters, cp: float, l: flo
         out = term(d.kappa[w].reshape(1, -1), d.alpha[w].reshape(1, -1), mu_row,
                    d.Fz[w].reshape(1, -1), cp, l, d.slip_cov[w])
         terms[w] = tuple(ca.DM(np.asarray(o).reshape(-1, 1)) for o in out)
-    return tuple(np.asarray(v).ravel() for v in _axle_outputs(d, veh, terms))
+    outs = _axle_outputs(d, veh, terms) + ((_body_x_force(d, terms),) if with_x else ())
+    return tuple(np.asarray(v).ravel() for v in outs)
 
 
 def _unsort(v: np.ndarray, order: np.ndarray) -> np.ndarray:
@@ -307,13 +368,215 @@ def tire_problem(x, res, weights, max_iter: int, verbose: bool = False,
                                verbose=verbose, name="tire_fit")
 
 
+RESISTANCE_PRIOR_REL_SD = 0.25
+"""Relative standard deviation [-] (1 sigma) of the base file's rolling resistance and drag
+area where the longitudinal force balance of the tire fit uses them and no coast-down was
+identified in the same run (propagated into cp l^2 by the two-step correction).  A stated
+prior, not fitted: published values of passenger cars on dry pavement span
+``f_r`` 0.008-0.015 and ``Cd`` 0.27-0.35 (about -33/+25 % and +-13 % around the base file's
+0.012 and 0.31, both marked "assumption" there).  Measured: 25 % errors of both move cp l^2
+by about 0.5 of its standard error (docs/identification.md, "cp l^2 under a K(mu) map
+error")."""
+
+WEIGHT_CHANGE_TOL = 0.05
+"""Largest relative change of a residual-group weight (its RMS) between the last two
+stages of the tire fit at which the re-weighting counts as converged [-]."""
+
+MAX_STAGES = 8
+"""Most IPOPT solves of the tire fit's re-weighting stages."""
+
+_GROUP_SCALE = {"Ff": 1000.0, "Fr": 1000.0, "tau_a": 10.0, "Fx": 100.0}
+"""Initial residual weights of the tire fit's groups [N, N, N m, N]."""
+
+
+@dataclass(frozen=True)
+class _TireSolve:
+    """One staged solve of the tire fit (:func:`_solve_tire`)."""
+
+    names: list
+    sol: LSSolution
+    cov: np.ndarray
+    info: dict
+    plug_in: dict
+    """Variance of ``x[0]`` (ln cp or ln cp l^2) added by the two-step correction, by
+    source (``stiffness``, ``resistances``)."""
+    group_rms: dict
+    groups: list
+    corr: np.ndarray
+    term_change: float
+    mu0: float
+    lbx: np.ndarray
+    mu_free: float | None
+    weights: np.ndarray
+    p: np.ndarray
+    values: ca.Function
+    outputs: ca.Function
+    order: np.ndarray
+
+
+def _scaled_map(veh: VehicleParameters, scale: float) -> VehicleParameters:
+    """``veh`` with every K of its K(mu) map multiplied by ``scale``."""
+    smap = tuple(StiffnessPoint(mu=p.mu, K=p.K * scale) for p in veh.longitudinal.stiffness_map)
+    return replace(veh, longitudinal=replace(veh.longitudinal, stiffness_map=smap))
+
+
+def _solve_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
+                mu_min: float | None, k_free: bool, x_balance: bool,
+                stiffness_var: np.ndarray, resistance_cov: np.ndarray | None,
+                verbose: bool) -> _TireSolve:
+    """Build and solve the tire fit in its stages (see :func:`fit_tire`).
+
+    ``k_free``: the K(mu) map's scale is a decision variable (``x = (.., ln s_K, ..)``);
+    ``x_balance``: the longitudinal force balance is a residual group (``Fx``);
+    ``stiffness_var``: variance of ``ln K`` of each map point treated as known (zero for
+    points taken as exact) and ``resistance_cov`` that of ``(f_r, CdA)`` in the balance,
+    both propagated into the covariance by the two-step (Murphy-Topel) correction.
+    """
+    cp0, l0 = veh.tire.cp, veh.tire.l
+    with_tau = d.tau is not None
+    est_mu = d.mu_ref is None
+    smap = veh.longitudinal.stiffness_map
+    names = ["cp", "l"] if with_tau else ["cpl2"]
+    if k_free:
+        names.append("k_scale")
+    if est_mu:
+        names.append("mu")
+    x = ca.SX.sym("x", len(names))
+    if with_tau:
+        cp, l = cp0 * ca.exp(x[0]), l0 * ca.exp(x[1])  # noqa: E741
+    else:
+        cp, l = cp0 * ca.exp(x[0]), l0  # noqa: E741  (only cp l^2 matters)
+    k_scale = ca.exp(x[names.index("k_scale")]) if k_free else ca.SX(1.0)
+    # plug-in values as NLP parameters, for the two-step correction's d r / d theta:
+    # ln K offsets of the map points (0) and the balance's (f_r, CdA)
+    th_k = ca.SX.sym("th_k", len(smap))
+    th_r = ca.SX.sym("th_r", 2)
+    stiffness = [p.K * k_scale * ca.exp(th_k[j]) for j, p in enumerate(smap)]
+    mu0 = settings.tire.mu_default
+    if est_mu:
+        # Start mu from the largest utilisation seen (it is at least that).
+        util = max(np.max(np.abs(d.Ff)) / (2 * veh.Fz_front),
+                   np.max(np.abs(d.Fr)) / (2 * veh.Fz_rear))
+        mu0 = float(np.clip(max(mu0, 1.05 * util), 0.05, 2.0))
+        if mu_min is not None:
+            mu0 = min(max(mu0, 1.02 * mu_min), 0.5 * (mu_min + MU_MAX))
+        mu = mu0 * ca.exp(x[-1])
+    else:
+        mu = ca.DM(d.mu_ref)
+    forces = _wheel_forces(d, veh, cp, l, mu, stiffness)
+    Ff_m, Fr_m, tau_m = _axle_outputs(d, veh, forces)  # noqa: N806
+    groups_meas = [("Ff", ca.DM(d.Ff), Ff_m, "N"), ("Fr", ca.DM(d.Fr), Fr_m, "N")]
+    if with_tau:
+        groups_meas.append(("tau_a", ca.DM(d.tau), tau_m, "N m"))
+    if x_balance:
+        groups_meas.append(("Fx", longitudinal_balance(d, veh, th_r[0], th_r[1]),
+                            _body_x_force(d, forces), "N"))
+    term_index = {"Ff": 0, "Fr": 1, "tau_a": 2, "Fx": 3}
+    scale = {g: _GROUP_SCALE[g] for g, *_r in groups_meas}
+    floor = dict(scale)
+    lbx = np.full(len(names), -3.0)
+    ubx = np.full(len(names), 3.0)
+    if est_mu:
+        lbx[-1] = np.log(max(mu_min or 0.0, MU_MIN) / mu0)
+        ubx[-1] = np.log(MU_MAX / mu0)
+    x0 = np.zeros(len(names))
+    # Group weights, slip-noise terms and plug-in values are parameters: one solver.
+    n = len(d.Ff)
+    n_groups = len(groups_meas)
+    order = np.argsort(d.seg_id, kind="stable")
+    idx = order.tolist()
+    wsym = ca.SX.sym("w", n_groups)
+    csym = ca.SX.sym("c", n_groups * n)
+    res = ca.vertcat(*[(meas[idx] - mod[idx] + csym[k * n:(k + 1) * n]) / wsym[k]
+                       for k, (_g, meas, mod, _u) in enumerate(groups_meas)])
+    psym = ca.vertcat(wsym, csym, th_k, th_r)
+    prob = tire_problem(x, res, psym, settings.tire.max_iter, verbose)
+    values = ca.Function("tire_values", [x], [cp, l, mu, k_scale])
+    lon = veh.longitudinal
+    th_val = np.concatenate([np.zeros(len(smap)), [lon.rolling_resistance, lon.drag_area]])
+    eiv = any(np.any(d.slip_cov[w] != 0.0) for w in WHEELS)
+    corr = np.zeros(n_groups * n)
+    sol = None
+    # 1: initial weights; 2: weights = group RMS of 1, noise terms at 1; 3: both updated
+    # again (the terms' change from stage 2 to 3 is reported as eiv_term_change); more
+    # stages while a group weight still changes by more than WEIGHT_CHANGE_TOL (the
+    # longitudinal balance's residual, the slip-ratio noise, is unrelated to the forces'
+    # initial scale, so its first weighting can be far off).
+    term_change = 0.0
+    n_stages = 3 if eiv else 2
+    stage = 0
+    while True:
+        stage += 1
+        wv = np.array([scale[g] for g, *_r in groups_meas])
+        pv = np.concatenate([wv, corr, th_val])
+        sol = prob.solve(x0, lbx, ubx, p=pv)
+        x0 = sol.x
+        for k, (g, *_rest) in enumerate(groups_meas):
+            scale[g] = max(rms(sol.residuals[k * n:(k + 1) * n]) * scale[g], 1e-4 * floor[g])
+        # a weight at its floor (a residual that vanishes: noise-free data) is settled
+        change = max((abs(scale[g] / w - 1.0) for (g, *_r), w in zip(groups_meas, wv,
+                                                                      strict=True)
+                      if scale[g] > 1e-4 * floor[g]), default=0.0)
+        if eiv:
+            cp_v, l_v, mu_v, ks_v = (np.asarray(v, float).ravel() for v in values(sol.x))
+            terms = slip_noise_correction(d, _scaled_map(veh, float(ks_v[0])), float(cp_v[0]),
+                                          float(l_v[0]), mu_v, with_x=x_balance)
+            new_corr = np.concatenate([terms[term_index[g]][order] for g, *_r in groups_meas])
+            term_change = float(np.max(np.abs(new_corr - corr)))
+            corr = new_corr
+        if stage >= n_stages and (change <= WEIGHT_CHANGE_TOL or stage >= MAX_STAGES):
+            break
+    mu_free = None
+    if mu_min is not None:
+        # The same last-stage problem without the bound says whether the bound decided mu.
+        lb_free = lbx.copy()
+        lb_free[-1] = np.log(MU_MIN / mu0)
+        free = prob.solve(sol.x, lb_free, ubx, p=pv, raise_on_failure=False)
+        if free.success:
+            mu_free = float(mu0 * np.exp(free.x[-1]))
+    J = prob.jacobian(sol.x, pv)  # noqa: N806
+    # correlation groups: each residual group x each segment (contiguous after sorting)
+    ranges = []
+    seg_sorted = d.seg_id[order]
+    for k in range(n_groups):
+        for s in np.unique(seg_sorted):
+            ix = np.flatnonzero(seg_sorted == s)
+            ranges.append((k * n + int(ix[0]), k * n + int(ix[-1]) + 1))
+    lag = int(round(settings.uncertainty.max_lag / 0.05))
+    cov, info = covariance(J, sol.residuals, ranges, max_lag=lag,
+                           clusters=np.tile(seg_sorted, n_groups))
+    # two-step (Murphy-Topel) correction for the plug-in values:
+    # dx/dtheta = -(J^T J)^-1 J^T J_theta, cov_x += (dx/dtheta) cov_theta (dx/dtheta)^T
+    cov_th = np.zeros((len(smap) + 2, len(smap) + 2))
+    cov_th[:len(smap), :len(smap)] = np.diag(np.asarray(stiffness_var, float))
+    if x_balance and resistance_cov is not None:
+        cov_th[len(smap):, len(smap):] = np.asarray(resistance_cov, float)
+    plug_in = {"stiffness": 0.0, "resistances": 0.0}
+    if np.any(cov_th != 0.0):
+        jth = ca.Function("tire_dr_dtheta", [x, psym], [ca.jacobian(res, ca.vertcat(th_k, th_r))])
+        dx_dth = -np.linalg.pinv(J.T @ J) @ (J.T @ np.asarray(ca.DM(jth(sol.x, pv)).full()))
+        for key, sl in (("stiffness", slice(0, len(smap))), ("resistances", slice(len(smap),
+                                                                                   None))):
+            extra = dx_dth[:, sl] @ cov_th[sl, sl] @ dx_dth[:, sl].T
+            plug_in[key] = float(max(extra[0, 0], 0.0))
+            cov = cov + extra
+    outputs = ca.Function("tire_outputs", [x, psym], [Ff_m, Fr_m, tau_m])
+    return _TireSolve(names, sol, cov, info, plug_in,
+                      {g: scale[g] for g, *_r in groups_meas},
+                      [(g, u) for g, _m, _mod, u in groups_meas], corr, term_change, mu0, lbx,
+                      mu_free, wv, pv, values, outputs, order)
+
+
 def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettings,
-             verbose: bool = False, utilisation: PeakUtilisation | None = None) -> FitResult:
+             verbose: bool = False, utilisation: PeakUtilisation | None = None,
+             stiffness_sd=None, resistance_cov: np.ndarray | None = None) -> FitResult:
     """Fit the Brush tire to the steady-state samples (IPOPT, exact derivatives).
 
-    With an aligning moment: ``x = (ln cp/cp0, ln l/l0[, ln mu])``; without:
-    ``x = (ln cpl2/cpl2_0[, ln mu])`` and ``l`` is reported as not identifiable.
-    ``mu`` is the log's ``mu_ref`` when present, else a decision variable.
+    With an aligning moment: ``x = (ln cp/cp0, ln l/l0[, ln s_K][, ln mu])``; without:
+    ``x = (ln cpl2/cpl2_0[, ln s_K][, ln mu])`` and ``l`` is reported as not identifiable.
+    ``mu`` is the log's ``mu_ref`` when present, else a decision variable.  ``s_K`` scales
+    the K(mu) map (the driven axle's combined slip) when its K at the test surface is a
+    base-file value (Notes).
 
     Parameters
     ----------
@@ -322,6 +585,12 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
         bound is an IPOPT bound of a fitted mu (a Brush tire cannot carry more than
         ``mu Fz``, Eq. 4) and the lower end of mu's interval; the fit is re-solved
         without it to report whether it was active (``diagnostics['mu_bound']``).
+    stiffness_sd : one entry per point of ``veh.longitudinal.stiffness_map``: the relative
+        standard error [-] of a K identified in this run, None for a base-file value.
+        None (default): every point is a base-file value.
+    resistance_cov : (2, 2) covariance of ``(rolling_resistance, drag_area)`` when they were
+        identified in this run (coast-down); None: base-file values
+        (:data:`RESISTANCE_PRIOR_REL_SD`).
 
     Notes
     -----
@@ -331,6 +600,17 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     reach less than ``tire.mu_saturation_min`` of the fitted limit (mu above the data is
     then the Brush shape extrapolated, and another tire family extrapolates otherwise:
     docs/identification.md, "mu under model error").
+
+    With measured slip ratios (``d.combined``) the driven axle's forces depend on the K(mu)
+    map.  If a point identified in this run lies within ``longitudinal.mu_match_tol`` of
+    the test surface's mu (``mu_ref``, else the fitted mu), the map is used as known and
+    the identified K's uncertainty is propagated (two-step correction).  Otherwise the
+    map is the base file's, whose error would bias cp l^2 (11 % too stiff: -0.3 to -0.4 %,
+    intervals covering 6 in 16): its scale ``s_K`` is fitted with the tire, informed by
+    the driven axle's forces and by the longitudinal force balance (residual group
+    ``Fx``: :func:`longitudinal_balance` against :func:`_body_x_force`, when the data
+    have ``ax``), whose rolling resistance and drag area are propagated the same way.
+    ``diagnostics['stiffness']`` and a note say which.
 
     Raises
     ------
@@ -351,91 +631,50 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
             raise UserInputError(
                 f"the log's peak utilisation is {mu_min:.3g} ({utilisation.definition(view)})"
                 f", not below the tire fit's largest mu {MU_MAX:g}: are ax and ay in m/s^2?")
-    names = ["cp", "l"] if with_tau else ["cpl2"]
-    if est_mu:
-        names.append("mu")
-    x = ca.SX.sym("x", len(names))
-    if with_tau:
-        cp, l = cp0 * ca.exp(x[0]), l0 * ca.exp(x[1])  # noqa: E741
-    else:
-        cp, l = cp0 * ca.exp(x[0]), l0  # noqa: E741  (only cp l^2 matters)
-    mu0 = settings.tire.mu_default
-    if est_mu:
-        # Start mu from the largest utilisation seen (it is at least that).
-        util = max(np.max(np.abs(d.Ff)) / (2 * veh.Fz_front),
-                   np.max(np.abs(d.Fr)) / (2 * veh.Fz_rear))
-        mu0 = float(np.clip(max(mu0, 1.05 * util), 0.05, 2.0))
-        if mu_min is not None:
-            mu0 = min(max(mu0, 1.02 * mu_min), 0.5 * (mu_min + MU_MAX))
-        mu = mu0 * ca.exp(x[-1])
-    else:
-        mu = ca.DM(d.mu_ref)
-    Ff_m, Fr_m, tau_m = tire_model(d, veh, cp, l, mu)  # noqa: N806
-    seg = d.seg_id
-    order = np.argsort(seg, kind="stable")
-    groups_meas = [("Ff", d.Ff, Ff_m, "N"), ("Fr", d.Fr, Fr_m, "N")]
-    if with_tau:
-        groups_meas.append(("tau_a", d.tau, tau_m, "N m"))
-    scale = {"Ff": 1000.0, "Fr": 1000.0, "tau_a": 10.0}
-    floor = dict(scale)
-    lbx = np.full(len(names), -3.0)
-    ubx = np.full(len(names), 3.0)
-    if est_mu:
-        lbx[-1] = np.log(max(mu_min or 0.0, MU_MIN) / mu0)
-        ubx[-1] = np.log(MU_MAX / mu0)
-    x0 = np.zeros(len(names))
-    # Group weights and the slip-noise terms are parameters: one solver for all stages.
+    smap = veh.longitudinal.stiffness_map
+    sd_map = (None,) * len(smap) if stiffness_sd is None else tuple(stiffness_sd)
+    if len(sd_map) != len(smap):
+        raise ValueError(f"stiffness_sd has {len(sd_map)} entries for a K(mu) map of "
+                         f"{len(smap)} points")
+    known_var = np.array([0.0 if s is None else float(s) ** 2 for s in sd_map])
+    x_balance = d.combined and d.ax is not None
+    res_cov = resistance_cov
+    if res_cov is None:
+        lon = veh.longitudinal
+        res_cov = np.diag([(RESISTANCE_PRIOR_REL_SD * lon.rolling_resistance) ** 2,
+                           (RESISTANCE_PRIOR_REL_SD * lon.drag_area) ** 2])
+
+    def solve(k_free):
+        return _solve_tire(d, veh, settings, mu_min, k_free, k_free and x_balance,
+                           np.zeros(len(smap)) if k_free else known_var, res_cov, verbose)
+
+    solved = None
+    k_free = False
+    near: list[int] = []
+    if d.combined:
+        if any(s is not None for s in sd_map):
+            if est_mu:
+                solved = solve(False)
+                mu_test = float(np.asarray(solved.values(solved.sol.x)[2]).ravel()[0])
+            else:
+                mu_test = float(np.mean(d.mu_ref))
+            near = [j for j, (p, s) in enumerate(zip(smap, sd_map, strict=True))
+                    if s is not None and abs(p.mu - mu_test) <= settings.longitudinal.mu_match_tol]
+        k_free = not near
+        if k_free:
+            solved = None
+    if solved is None:
+        solved = solve(k_free)
+    names, sol, cov, info = solved.names, solved.sol, solved.cov, solved.info
+    groups_meas = solved.groups
     n = len(d.Ff)
-    n_groups = len(groups_meas)
-    wsym = ca.SX.sym("w", n_groups)
-    csym = ca.SX.sym("c", n_groups * n)
-    res = ca.vertcat(*[(ca.DM(meas[order]) - mod[order] + csym[k * n:(k + 1) * n]) / wsym[k]
-                       for k, (_g, meas, mod, _u) in enumerate(groups_meas)])
-    prob = tire_problem(x, res, ca.vertcat(wsym, csym), settings.tire.max_iter, verbose)
-    values_of = ca.Function("tire_values", [x], [cp, l, mu])
-    eiv = any(np.any(d.slip_cov[w] != 0.0) for w in WHEELS)
-    corr = np.zeros(n_groups * n)
-    sol = None
-    # 1: initial weights; 2: weights = group RMS of 1, noise terms at 1; 3: both updated
-    # again (the terms' change from stage 2 to 3 is reported as eiv_term_change).
-    term_change = 0.0
-    for _stage in range(3 if eiv else 2):
-        wv = np.array([scale[g] for g, *_r in groups_meas])
-        pv = np.concatenate([wv, corr])
-        sol = prob.solve(x0, lbx, ubx, p=pv)
-        x0 = sol.x
-        for k, (g, *_rest) in enumerate(groups_meas):
-            scale[g] = max(rms(sol.residuals[k * n:(k + 1) * n]) * scale[g], 1e-4 * floor[g])
-        if eiv:
-            cp_v, l_v, mu_v = (np.asarray(v, float).ravel() for v in values_of(sol.x))
-            terms = slip_noise_correction(d, veh, float(cp_v[0]), float(l_v[0]), mu_v)
-            new_corr = np.concatenate([terms[k][order] for k in range(n_groups)])
-            term_change = float(np.max(np.abs(new_corr - corr)))
-            corr = new_corr
-    mu_free = None
-    if mu_min is not None:
-        # The same last-stage problem without the bound says whether the bound decided mu.
-        lb_free = lbx.copy()
-        lb_free[-1] = np.log(MU_MIN / mu0)
-        free = prob.solve(sol.x, lb_free, ubx, p=pv, raise_on_failure=False)
-        if free.success:
-            mu_free = float(mu0 * np.exp(free.x[-1]))
-    J = prob.jacobian(sol.x, pv)  # noqa: N806
-    # correlation groups: each residual group x each segment (contiguous after sorting)
-    ranges = []
-    seg_sorted = seg[order]
-    for k in range(len(groups_meas)):
-        for s in np.unique(seg_sorted):
-            idx = np.flatnonzero(seg_sorted == s)
-            ranges.append((k * n + int(idx[0]), k * n + int(idx[-1]) + 1))
-    lag = int(round(settings.uncertainty.max_lag / 0.05))
-    cov, info = covariance(J, sol.residuals, ranges, max_lag=lag,
-                           clusters=np.tile(seg_sorted, len(groups_meas)))
-    # after re-weighting, scale[g] is the group rms; residual_rms in physical units:
-    resid_rms = {g: scale[g] for g, *_r in groups_meas}
+    scale = solved.group_rms
+    corr, order = solved.corr, solved.order
+    mu0, lbx = solved.mu0, solved.lbx
     xs = sol.x
     ests = []
     notes = []
+    resid_rms = dict(scale)
     rms_f = float(np.sqrt(0.5 * (scale["Ff"] ** 2 + scale["Fr"] ** 2)))
     common = {"z": z, "n_samples": n, "n_segments": d.n_segments, "sol": sol}
     if with_tau:
@@ -469,35 +708,43 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
         notes.append(txt + f". The vehicle file keeps l = {l0:g} m from the base file and "
                      f"sets cp = cp_l2 / l^2 so that the cornering stiffness is the "
                      f"identified one.")
-    if eiv:
+    stiff_diag, stiff_note = _stiffness_report(d, veh, solved, k_free, near, sd_map,
+                                               resistance_cov, cov)
+    if stiff_note:
+        notes.append(stiff_note)
+    if any(np.any(d.slip_cov[w] != 0.0) for w in WHEELS):
         sd = ", ".join(f"{c} {v:.3g}" for c, v in sorted(d.slip_noise.items()) if v > 0.0)
         size = ", ".join(f"{g} {np.max(np.abs(corr[k * n:(k + 1) * n])):.3g} {u}"
-                         for k, (g, _m, _mod, u) in enumerate(groups_meas))
+                         for k, (g, u) in enumerate(groups_meas))
         notes.append(f"errors-in-variables: second-order slip-noise terms subtracted "
-                     f"(largest: {size}; last update {term_change:.2g}); raw noise sd "
+                     f"(largest: {size}; last update {solved.term_change:.2g}); raw noise sd "
                      f"estimated from the segments: {sd} (SI units)")
     diagnostics: dict = {}
     if est_mu:
         mu_v = float(mu0 * np.exp(xs[-1]))
         mu_std = mu_v * np.sqrt(cov[-1, -1])
-        est, diagnostics = _mu_estimate(d, settings, mu_v, mu_std, mu_min, mu_free,
-                                        xs[-1] - lbx[-1], utilisation, rms_f, common)
+        est, mu_diag = _mu_estimate(d, settings, mu_v, mu_std, mu_min, solved.mu_free,
+                                    xs[-1] - lbx[-1], utilisation, rms_f, common)
+        # (report.py reads a non-empty diagnostics as the fitted mu's: with mu_ref the K
+        # map's treatment is in the note only)
+        diagnostics.update(mu_diag, stiffness=stiff_diag)
         ests.append(est)
         notes.append(est.note)
     else:
         notes.append(f"mu fixed to the log's mu_ref (mean {np.mean(d.mu_ref):.3f})")
     # plot data
-    Ff_f = ca.Function("m", [x], [Ff_m, Fr_m, tau_m])  # noqa: N806
-    pf, pr, pt = (np.asarray(v).ravel() for v in Ff_f(xs))
+    pf, pr, pt = (np.asarray(v).ravel() for v in solved.outputs(xs, solved.p))
     plot = {"alpha_f": 0.5 * (d.alpha["fl"] + d.alpha["fr"]),
             "alpha_r": 0.5 * (d.alpha["rl"] + d.alpha["rr"]),
             "Ff_meas": d.Ff, "Fr_meas": d.Fr, "Ff_model": pf, "Fr_model": pr,
             "tau_meas": d.tau, "tau_model": pt, "Fz_f": d.Fz["fl"] + d.Fz["fr"],
             "Fz_r": d.Fz["rl"] + d.Fz["rr"],
-            "lsq_weights": dict(zip([g for g, *_r in groups_meas], wv.tolist(), strict=True)),
+            "lsq_weights": dict(zip([g for g, _u in groups_meas], solved.weights.tolist(),
+                                    strict=True)),
             "slip_noise_terms": {g: _unsort(corr[k * n:(k + 1) * n], order)
-                                 for k, (g, *_r) in enumerate(groups_meas)},
-            "mu": float(np.mean(np.asarray(values_of(xs)[2]))), "mu_bound": mu_min}
+                                 for k, (g, _u) in enumerate(groups_meas)},
+            "mu": float(np.mean(np.asarray(solved.values(xs)[2]))), "mu_bound": mu_min,
+            "k_scale": float(np.asarray(solved.values(xs)[3]).ravel()[0])}
     if not d.combined:
         notes.append("pure-slip Brush (no wheel speeds: the drive force of the driven "
                      "axle is not modelled; Fy of that axle may be up to ~6 % low near "
@@ -506,6 +753,46 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     return FitResult("tire", tuple(ests), sol.success, sol.status, sol.iterations,
                      sol.wall_time, resid_rms, n, d.n_segments, tuple(notes), plot,
                      diagnostics=diagnostics)
+
+
+def _stiffness_report(d: TireData, veh: VehicleParameters, solved: _TireSolve, k_free: bool,
+                      near: list[int], sd_map: tuple, resistance_cov, cov: np.ndarray):
+    """``diagnostics['stiffness']`` of the tire fit and its note (None without slip ratios)."""
+    smap = veh.longitudinal.stiffness_map
+    var0 = float(cov[0, 0])
+    share = {k: float(np.sqrt(v)) for k, v in solved.plug_in.items()}
+    first = "cp" if solved.names[0] == "cp" else "cp l^2"
+    if not d.combined:
+        return {"k_map": "not used (no wheel speeds: pure slip)", "scale_fitted": False}, None
+    if not k_free:
+        pts = ", ".join(f"mu {smap[j].mu:g} (K {smap[j].K:.4g} +- {100 * sd_map[j]:.2f} %)"
+                        for j in near)
+        note = (f"K(mu) map identified in this run at the test surface ({pts}): used as "
+                f"known, its uncertainty propagated into {first} (two-step correction, "
+                f"{100 * share['stiffness']:.3f} % of it, 1 sigma)")
+        return {"k_map": "identified", "scale_fitted": False, "points": near,
+                "plug_in_rel_sd": share["stiffness"]}, note
+    i = solved.names.index("k_scale")
+    s = float(np.exp(solved.sol.x[i]))
+    s_sd = s * float(np.sqrt(cov[i, i]))
+    xb = any(g == "Fx" for g, _u in solved.groups)
+    src = "coast-down of this run" if resistance_cov is not None else (
+        f"base file, {RESISTANCE_PRIOR_REL_SD:.0%} prior (1 sigma)")
+    diag = {"k_map": "base file", "scale_fitted": True, "scale": s, "scale_sd": s_sd,
+            "x_balance": xb, "x_balance_rms_N": solved.group_rms.get("Fx"),
+            "resistances": src if xb else None,
+            "plug_in_rel_sd": share["resistances"] if xb else 0.0,
+            "rel_sd_total": float(np.sqrt(var0))}
+    how = ("the driven axle's forces and the longitudinal force balance m ax + resistances "
+           f"= sum of the tires' Fx ({solved.group_rms['Fx']:.0f} N RMS; rolling "
+           f"resistance and drag area: {src}, propagated, {100 * share['resistances']:.3f} % "
+           f"of {first}, 1 sigma)" if xb else
+           "the driven axle's forces (no ax in the logs for the longitudinal force balance)")
+    note = (f"K(mu) map at the test surface is the base file's (not identified in this run): "
+            f"its scale is fitted with the tire, K x {s:.3f} +- {s_sd:.3f} (1 sigma), from "
+            f"{how}; the intervals include it. The vehicle file's map is not changed: "
+            "identify K from a straight acceleration log")
+    return diag, note
 
 
 BOUND_ACTIVE_TOL = 1e-6

@@ -199,8 +199,9 @@ class Case:
     """A simulated tire-identification log: truth tire, driven axle, truth cp factor and
     maneuver (``steady_state``: the packaged one, up to 0.8 mu g on a RWD car that spins
     beyond; ``near_limit``: :func:`near_limit_scenario` on a FWD car).  The base file's
-    K(mu) map (Table 2, 11 % stiffer than the truth's) sets the driven axle's combined
-    slip unless ``true_k_map``."""
+    K(mu) map (Table 2, 11 % stiffer than the truth's; the tire fit scales it, not having
+    it identified: tests/test_identification_stiffness_error.py) sets the driven axle's
+    combined slip unless ``true_k_map``."""
 
     tire: str
     drive: str
