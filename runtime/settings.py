@@ -161,9 +161,9 @@ class EKFSettings:
         "mu alone (Schmidt-Kalman: the slip angle is still corrected); 0 "
         "disables", "ge": 0.0, "le": 1.0})
     accel_floor: float = field(default=0.0, metadata={
-        "unit": "-", "doc": "mu_hat is kept at or above accel_floor |ay| / g, ay the "
-        "filtered lateral acceleration (the tires cannot carry more than mu times the "
-        "load); 0 disables", "ge": 0.0, "le": 1.0})
+        "unit": "-", "doc": "mu_hat is kept at or above accel_floor sqrt(ax_lp^2 + ay_f^2) "
+        "/ g, the accelerations low-passed at filter_bandwidth (the tires cannot carry "
+        "more than mu times the load); 0 disables", "ge": 0.0, "le": 1.0})
 
 
 def default_ekf_settings() -> EKFSettings:
