@@ -50,8 +50,10 @@ from frictionlab.models.lateral_tire import (
 from frictionlab.models.longitudinal import (
     SIMILARITY_CURVATURE,
     SIMILARITY_SHAPE,
+    drag_force,
     stiffness_from_mu,
 )
+from frictionlab.models.longitudinal import rolling_resistance as rolling_resistance_force
 from frictionlab.models.parameters import (
     GRAVITY,
     SteeringParameters,
@@ -328,8 +330,8 @@ def longitudinal_balance(d: TireData, veh: VehicleParameters, rolling_resistance
     m = veh.mass
     grade = np.zeros_like(d.vx) if d.grade is None else d.grade
     return (ca.DM(m * d.ax + m * GRAVITY * np.sin(grade))
-            + rolling_resistance * m * GRAVITY
-            + 0.5 * veh.longitudinal.air_density * drag_area * ca.DM(d.vx * np.abs(d.vx)))
+            + rolling_resistance_force(rolling_resistance, m * GRAVITY)
+            + drag_force(ca.DM(d.vx), veh.longitudinal.air_density, drag_area))
 
 
 def slip_noise_correction(d: TireData, veh: VehicleParameters, cp: float, l: float,  # noqa: E741
