@@ -17,8 +17,8 @@ overhead per log, ``(workers * wall - sum of read + estimate) / logs`` (everythi
 is not reading and estimating: scheduling, hashing, writing, the record) and the part
 of it outside the tasks, ``(workers * wall - sum of task times) / logs`` (scheduling
 alone); the CPU time of this process (the client and, on a local cluster, the
-scheduler) per log; each worker's peak resident memory, and the largest log's size in
-memory.
+scheduler) per log; the workers' CPU time and minor page faults (fresh memory pages)
+per log; each worker's peak resident memory, and the largest log's size in memory.
 The machine's load average is reported before and after: this 2-core machine is shared;
 so is ``machine_scaling``, what two CPU-bound processes get done together relative to
 one alone at that moment (2.0 on two idle cores), the ceiling of the speed-up then.
@@ -121,6 +121,13 @@ def _cpu_s() -> float:
     return time.process_time()
 
 
+def _minor_faults() -> int:
+    """Page faults of this process so far that needed no disk (fresh memory pages)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+
+
 def _spin(n: int) -> float:
     """Wall time [s] of ``n`` iterations of a pure-Python loop (CPU only, no memory)."""
     t0 = time.perf_counter()
@@ -161,10 +168,10 @@ def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs,
         run_batch(warmup, out / "warmup", configs, client, progress=False)
         warm_s = time.perf_counter() - t0
         rss_idle = client.run(_rss_mb)
-        cpu0 = client.run(_cpu_s)
+        cpu0, faults0 = client.run(_cpu_s), client.run(_minor_faults)
         res = run_batch(jobs, out / "fleet", configs, client, progress=False,
                         max_logs_per_task=logs_per_task)
-        cpu1 = client.run(_cpu_s)
+        cpu1, faults1 = client.run(_cpu_s), client.run(_minor_faults)
         rss_peak = client.run(_rss_mb)
     finally:
         client.close()
@@ -188,6 +195,7 @@ def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs,
         "scheduling_ms_per_log": 1e3 * (workers * res.seconds - task_s) / n,
         "client_and_scheduler_cpu_ms_per_log": 1e3 * res.client_cpu_s / n,
         "worker_cpu_ms_per_log": 1e3 * sum(cpu1[a] - cpu0.get(a, 0.0) for a in cpu1) / n,
+        "worker_minor_faults_per_log": sum(faults1[a] - faults0.get(a, 0) for a in faults1) / n,
         "worker_rss_idle_mb": sorted(rss_idle.values()),
         "worker_rss_peak_mb": sorted(rss_peak.values()),
         "worker_rss_growth_mb": max(rss_peak[a] - rss_idle.get(a, 0.0) for a in rss_peak),

@@ -191,17 +191,17 @@ def test_a_worker_killed_mid_run_loses_no_result(fleet, estimator_lib, reference
 
     from frictionlab.fleet.batch import task_sizes
 
-    # the task of the 5th and 6th logs (a task's key ends in its first log's index)
-    assert task_sizes(N_GOOD + 2, 2)[:3] == [2, 2, 2]
+    # the task of the 6th to 9th logs (a task's key ends in its first log's index)
+    assert task_sizes(N_GOOD + 2, 2)[:2] == [5, 4]
     flag = tmp_path / "killed"
     client = distributed.Client(cluster)
     before = set(client.run(os.getpid).values())
-    client.register_plugin(KillOnce(str(flag), 4), name="kill-once")
+    client.register_plugin(KillOnce(str(flag), 5), name="kill-once")
     try:
         out = tmp_path / "run"
         assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
         assert "18 ok, 0 skipped, 2 failed of 20 logs" in capsys.readouterr().err
-        assert flag.exists()  # a worker did die while running the task of two logs
+        assert flag.exists()  # a worker did die while running the task of four logs
         assert int(flag.read_text()) in before
         _assert_equal_to_estimate(out, _rows(out), reference)
         client.wait_for_workers(2, timeout=60)
@@ -216,13 +216,13 @@ def test_the_logs_of_a_task_whose_worker_died_are_retried_one_by_one(
         fleet, estimator_lib, reference, tmp_path, capsys):
     from fleet_support import KillOnce
 
-    # no retry of the task itself: without the split, its two logs would be failed
+    # no retry of the task itself: without the split, its four logs would be failed
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                      dashboard_address="127.0.0.1:0") as cluster, \
             distributed.Client(cluster) as client:
         flag = tmp_path / "killed"
-        client.register_plugin(KillOnce(str(flag), 4), name="kill-once")  # logs 4 and 5
+        client.register_plugin(KillOnce(str(flag), 5), name="kill-once")  # logs 5 to 8
         out = tmp_path / "run"
         assert _batch(fleet, estimator_lib, out, "--scheduler", cluster.scheduler_address) == 0
         assert flag.exists()
@@ -238,11 +238,15 @@ def test_tasks_are_large_while_many_logs_remain_and_single_logs_at_the_end():
         assert sum(sizes) == n_logs and min(sizes) >= 1
         assert max(sizes) <= MAX_LOGS_PER_TASK
         assert sizes == sorted(sizes, reverse=True)  # the smallest last
-        tail = TAIL_TASKS_PER_THREAD * threads
-        assert sizes[-min(tail, n_logs):] == [1] * min(tail, n_logs)
-    # 300 logs on two threads: 57 tasks instead of 300, the first 30 of eight logs
+        assert sizes[-1] == 1
+        left, per = n_logs, TAIL_TASKS_PER_THREAD * threads
+        for size in sizes:  # at most a share of what remains: the workers finish together
+            assert size <= -(-left // per)
+            left -= size
+    # 300 logs on two threads: 44 tasks instead of 300, the first 34 of eight logs
     sizes = task_sizes(300, 2)
-    assert len(sizes) == 57 and sizes[:30] == [MAX_LOGS_PER_TASK] * 30
+    assert len(sizes) == 44 and sizes[:34] == [MAX_LOGS_PER_TASK] * 34
+    assert sizes[-4:] == [1] * 4
     assert task_sizes(300, 2, max_logs=1) == [1] * 300
     assert task_sizes(0, 2) == []
 
@@ -335,3 +339,90 @@ def test_a_shipped_build_is_verified_before_it_is_written_or_loaded(estimator_li
     c = _configs()
     with Estimator(c.vehicle, c.gains, c.settings, "c", folder, METHOD) as est:
         assert est.build.reused and est.build.folder == folder
+
+
+# ----------------------------------------------- the per-log fast paths (docs/fleet.md)
+
+
+_CELLS = ["1", "1.5", " 1.5", "1.5 ", "\t2", "2\t", " ", "", "nan", "NaN", "-nan", "inf",
+          "-inf", "+inf", "Infinity", "1e5", "1E-5", "+3", "-0", "-0.0", ".5", "5.", "0x10",
+          "1_0", "abc", "NA", "null", "1e400", "-1e400", "1e-400", "\u00a01", "1\u00a0",
+          "  3  ", '"4"', '" 4 "', '""', "0.1000000000000000055511151231257827",
+          "4.9406564584124654e-324", "1.7976931348623159e308", "00012", "1e", "--1", "1..2"]
+"""Cells for the CSV reader's two paths: numbers, blanks, NaN and inf spellings, and
+what neither or only the cell-by-cell path accepts."""
+
+
+def _same_floats(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and bool(np.all((a == b) & (np.signbit(a) == np.signbit(b))
+                                              | (np.isnan(a) & np.isnan(b))))
+
+
+def test_the_csv_fast_path_reads_each_cell_as_the_cell_by_cell_path(tmp_path):
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    from frictionlab.io import readers
+    from frictionlab.io.record import LogError
+
+    def careful(table, key):  # the string path of readers._read_csv_lenient
+        text = pc.utf8_trim_whitespace(table.column(key).combine_chunks())
+        text = pc.if_else(pc.equal(text, ""), pa.scalar("nan"), text)
+        try:
+            return pc.cast(text, pa.float64()).to_numpy(zero_copy_only=False)
+        except pa.ArrowInvalid:
+            return None
+
+    rng = np.random.default_rng(0)
+    cells = _CELLS + [repr(float(x)) for x in rng.normal(size=50) * 10.0 ** rng.integers(
+        -300, 300, size=50)]
+    fell_back = 0
+    for k, cell in enumerate(cells):
+        path = tmp_path / f"c{k}.csv"
+        path.write_text(f"t,x,y\n0,{cell},1\n0.01,2,{cell}\n", encoding="utf-8")
+        names, first = readers._read_csv_header(path)
+        where = {"x": 1, "y": 2}
+        fast = readers._read_csv_floats(path, names, where, first)
+        if fast is None:  # read_table takes the careful path, which says what is wrong
+            fell_back += 1
+            continue
+        table, keys = readers._read_csv_strings(path, names, where, first)
+        for name, i in where.items():
+            want = careful(table, keys[i])
+            assert want is not None, (cell, "accepted by the fast path only")
+            assert _same_floats(fast[name], want), (cell, fast[name], want)
+            assert fast[name].dtype == np.float64 and fast[name].flags.writeable
+    assert 10 < fell_back < len(_CELLS)
+    path = tmp_path / "nbsp.csv"  # cells only the careful path reads
+    path.write_text("t,x\n0,\u00a01\n0.01, \n", encoding="utf-8")
+    np.testing.assert_array_equal(readers.read_table(path, ["x"])["x"], [1.0, np.nan])
+    path.write_text("t,x\n0,1\n0.01,abc\n", encoding="utf-8")
+    with pytest.raises(LogError, match="row 1: non-numeric value 'abc'"):
+        readers.read_table(path, ["x"])
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+def test_the_checks_median_is_numpys():
+    from frictionlab.io.validation import median
+
+    rng = np.random.default_rng(1)
+    special = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 5e-324, 1.7e308])
+    for trial in range(3000):
+        n = int(rng.integers(1, 40))
+        x = (rng.choice(special, size=n) if trial % 3 == 0 else
+             np.where(rng.random(n) < 0.5, 0.0, -0.0) if trial % 3 == 1 else
+             np.round(rng.normal(size=n), 1))
+        want = float(np.median(x))
+        got = median(x)
+        assert _same_floats(np.array([got]), np.array([want])), (x, got, want)
+    assert median([3, 1, 2]) == 2.0  # other dtypes: np.median itself
+
+
+def test_a_local_clusters_workers_keep_freed_memory_and_one_blas_thread():
+    from frictionlab.fleet.batch import KEEP_FREED_MEMORY, local_cluster
+
+    with local_cluster(1) as cluster, distributed.Client(cluster) as client:
+        env = next(iter(client.run(lambda: {k: os.environ.get(k) for k in (
+            KEEP_FREED_MEMORY, "OMP_NUM_THREADS")}).values()))
+    assert env[KEEP_FREED_MEMORY] is None or KEEP_FREED_MEMORY in os.environ
+    assert env["OMP_NUM_THREADS"] == "1"

@@ -38,7 +38,7 @@ from frictionlab.fleet.inputs import LogJob
 from frictionlab.fleet.report import write_fleet_report
 from frictionlab.fleet.summary import write_summary
 from frictionlab.fleet.tasks import RunSpec, run_key
-from frictionlab.fleet.worker import FleetPlugin, run_task
+from frictionlab.fleet.worker import FleetPlugin, run_task, task_rows
 from frictionlab.io.channels import ChannelMap
 
 log = logging.getLogger(__name__)
@@ -49,30 +49,61 @@ MAX_LOGS_PER_TASK = 8
 workers, so that one log per task (10-25 ms of work for a 10-s log) kept two workers
 at 1.5-1.6x one (bench/fleet.py, docs/fleet.md "Speed").  Eight logs are still a small
 task: a killed worker loses at most their work."""
-TAIL_TASKS_PER_THREAD = 4
+GATHER_INTERVAL = 0.5
+"""Least time [s] between two fetches of finished tasks' rows during a run: the rows of
+the tasks finished meanwhile are fetched together when a task finishes this long after
+the last fetch (the progress bar's update interval); the run's last rows, and a task
+whose workers died, at once.  One fetch is a round trip to each worker holding rows."""
+TAIL_TASKS_PER_THREAD = 2
 """Tasks per worker thread of the logs that remain, below which tasks get smaller (down
 to one log): the workers finish together instead of one of them waiting for another's
-last large task."""
+last large task.  Two: a worker thread holds two tasks at a time (the one it runs and
+the next, Dask's ``worker-saturation``), so each task is at most half of what remains
+per thread.  300 logs on two threads: 44 tasks, the last four of one log (four per
+thread, rounded down, gave 57, the last 15 of one log; a task costs the client and
+the scheduler 2-5 ms of CPU, see :data:`MAX_LOGS_PER_TASK`)."""
 
 
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
 }
 """Dask settings of a local cluster (:func:`local_cluster`).  Dask's defaults sample each
 worker's stack every 10 ms (the dashboard's profile), check each process's event loop
 every 20 ms and its CPU and memory every 0.5 s: an idle cluster of two workers took 13 %
 of a core (the client and scheduler 4-6 %, each worker 3-5 %), 1-2 % with these, on the
-cores that the workers share with the client and the scheduler."""
+cores that the workers share with the client and the scheduler.  The memory limits
+(spill, pause, restart) are checked every 1 s instead of 0.1 s (each nanny, in the
+client's process, reads its worker's memory through a new ``psutil.Process`` each time):
+an idle cluster of two workers took 1.0-1.1 % of a core instead of 2.3-2.4 % in the
+client and scheduler, 0.4 % instead of 0.9-1.0 % in each worker."""
+
+
+KEEP_FREED_MEMORY = "MALLOC_TRIM_THRESHOLD_"
+"""The environment variable a local cluster's workers are started without.  Dask's
+nanny sets it to 64 KiB (``distributed.nanny.pre-spawn-environ``), so that glibc gives
+freed memory back to the system at once -- for workers that hold large, short-lived
+arrays.  A fleet worker holds one log at a time (0.2 MB here) and allocates and frees
+buffers of the same sizes for every log: with the setting they were fresh pages each
+time, 130 page faults a log, also because glibc then keeps its ``mmap`` threshold at
+128 KiB (the estimator's arrays of a log of more than about 1260 samples came from
+``mmap`` each time); without it, 3-7 (docs/fleet.md "Speed")."""
 
 
 def local_cluster(n_workers: int) -> LocalCluster:
     """A local Dask cluster for a fleet run: ``n_workers`` processes of one thread each
     (the estimator and the readers hold the GIL in parts), with
-    :data:`LOCAL_CLUSTER_CONFIG`, the dashboard on a free local port (8787 may be another
-    cluster's) and Dask's own log messages at ERROR."""
-    with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies keep it for restarted workers
+    :data:`LOCAL_CLUSTER_CONFIG`, the nanny's environment for the workers without
+    :data:`KEEP_FREED_MEMORY` (the rest as configured: one BLAS and OpenMP thread), the
+    dashboard on a free local port (8787 may be another cluster's) and Dask's own log
+    messages at ERROR."""
+    environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ",
+                                                default={}).items()
+               if k != KEEP_FREED_MEMORY}
+    settings = {**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": environ}
+    with dask.config.set(settings):  # the nannies keep it for restarted workers
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
@@ -81,8 +112,8 @@ def task_sizes(n_logs: int, n_threads: int, max_logs: int = MAX_LOGS_PER_TASK) -
     """Logs per task, in submission order (guided self-scheduling).
 
     Each task takes the remaining logs divided by ``TAIL_TASKS_PER_THREAD * n_threads``,
-    at least one and at most ``max_logs``: large tasks while many logs remain, single
-    logs at the end.
+    rounded up, at most ``max_logs``: large tasks while many logs remain, smaller ones
+    towards the end, down to one log.
 
     Parameters
     ----------
@@ -98,7 +129,7 @@ def task_sizes(n_logs: int, n_threads: int, max_logs: int = MAX_LOGS_PER_TASK) -
     per = TAIL_TASKS_PER_THREAD * max(1, n_threads)
     sizes, left = [], n_logs
     while left > 0:
-        size = max(1, min(max_logs, left // per))
+        size = max(1, min(max_logs, -(-left // per)))
         sizes.append(size)
         left -= size
     return sizes
@@ -147,15 +178,19 @@ class _Progress:
         self._t0 = time.perf_counter()
         self._failed = self._skipped = self._samples = 0
 
-    def update(self, row: dict) -> None:
-        self._failed += row["status"] == "failed"
-        self._skipped += row["status"] == "skipped"
-        if row["status"] == "ok":
-            self._samples += int(row.get("n_samples") or 0)
+    def update(self, rows: Sequence[dict]) -> None:
+        """Count the rows of logs just done (one refresh for all)."""
+        if not rows:
+            return
+        for row in rows:
+            self._failed += row["status"] == "failed"
+            self._skipped += row["status"] == "skipped"
+            if row["status"] == "ok":
+                self._samples += int(row.get("n_samples") or 0)
         rate = self._samples / max(time.perf_counter() - self._t0, 1e-9)
         self._bar.set_postfix_str(f"failed {self._failed}, skipped {self._skipped}, "
                                   f"{rate:.3g} samples/s", refresh=False)
-        self._bar.update(1)
+        self._bar.update(len(rows))
 
     def close(self) -> None:
         self._bar.close()
@@ -175,7 +210,8 @@ def _lost(job: LogJob, exc: BaseException) -> dict:
 
 def _gather(client, batch: list) -> list:
     """The results of finished futures, in order; a future that erred (a task whose
-    workers died) or was cancelled gives its exception instead."""
+    workers died) or was cancelled gives its exception instead.  A future not finished
+    now (its result was lost with its worker, and the task runs again) is waited for."""
     done = [f for f in batch if f.status == "finished"]
     results = dict(zip(done, client.gather(done), strict=True))
     out: list = []
@@ -184,8 +220,9 @@ def _gather(client, batch: list) -> list:
             out.append(results[f])
             continue
         try:
-            out.append(f.exception() or RuntimeError(f"task {f.status}"))
-        except Exception as exc:  # cancelled: exception() itself raises
+            exc = f.exception()  # waits for the future
+            out.append(exc if exc is not None else f.result())
+        except Exception as exc:  # cancelled, or erred meanwhile
             out.append(exc)
     return out
 
@@ -242,14 +279,24 @@ def run_batch(jobs: Sequence[LogJob], out: Path, configs: EstimateConfigs, clien
                                       [plugin] * len(groups), key=keys, pure=False),
                            groups, strict=True))
         pending = as_completed(futures)
-        # the rows of all tasks finished meanwhile in one gather (a round trip per worker,
-        # not per task: the client shares the cores with the workers on a small machine)
+        held: list = []  # finished futures whose rows are not fetched yet
+        last = time.perf_counter()
         for batch in pending.batches():
-            for fut, result in zip(batch, _gather(client, batch), strict=True):
+            held += batch
+            # one gather for all tasks finished meanwhile, at most every GATHER_INTERVAL
+            # (a round trip per worker, not per task: on a small machine the client and
+            # the scheduler share the cores with the workers); at once for a task that
+            # failed (its logs are resubmitted) and for the run's last results
+            if (pending.count() and time.perf_counter() - last < GATHER_INTERVAL
+                    and all(f.status == "finished" for f in batch)):
+                continue
+            last = time.perf_counter()
+            done_now: list[dict] = []
+            for fut, result in zip(held, _gather(client, held), strict=True):
                 group = futures.pop(fut)
                 fut.release()
-                if isinstance(result, list):
-                    done_rows = result
+                if isinstance(result, bytes):
+                    done_rows = task_rows(result)
                 elif len(group) > 1:  # its workers died: each log again, in a task of its own
                     for i in group:
                         single = client.submit(run_task, (jobs[i],), plugin, pure=False,
@@ -261,7 +308,9 @@ def run_batch(jobs: Sequence[LogJob], out: Path, configs: EstimateConfigs, clien
                     done_rows = [_lost(jobs[group[0]], result)]
                 for i, row in zip(group, done_rows, strict=True):
                     rows[i] = row
-                    bar.update(row)
+                done_now += done_rows
+            bar.update(done_now)
+            held = []
     finally:
         bar.close()
         with contextlib.suppress(Exception):  # a cluster already gone: nothing to undo

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import threading
 import time
 import warnings
 from dataclasses import dataclass, replace
@@ -107,13 +108,23 @@ def run_key(build_keys: dict[str, str], method: str | None,
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+_HASH_BLOCK = 1 << 16
+_scratch = threading.local()
+"""Each thread's read buffer for :func:`file_sha256`, made once: a buffer per call (a
+1-MiB ``read``) is fresh memory each time, 70 page faults a log on a Dask worker,
+whose ``MALLOC_TRIM_THRESHOLD_`` gives freed memory back to the system at once."""
+
+
 def file_sha256(path: str | os.PathLike[str]) -> str:
     """sha256 of a log file's bytes (a regular file within the log size limit)."""
     check_log_file(path)
+    buf = getattr(_scratch, "buf", None)
+    if buf is None:
+        buf = _scratch.buf = memoryview(bytearray(_HASH_BLOCK))
     digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
+    with open(path, "rb", buffering=0) as fh:
+        while n := fh.readinto(buf):
+            digest.update(buf[:n])
     return digest.hexdigest()
 
 

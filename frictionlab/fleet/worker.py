@@ -8,11 +8,12 @@ unpickled, every shipped C build installed and verified
 estimator once and reuses it for all its logs (:class:`frictionlab.estimate_job.Estimators`).
 A task (:func:`run_task`) is a few logs, estimated one after the other: it only gets their
 :class:`~frictionlab.fleet.inputs.LogJob` (a few paths each) and returns their summary
-rows; the logs' data never pass the scheduler.
+rows (pickled, :func:`task_rows`); the logs' data never pass the scheduler.
 """
 
 from __future__ import annotations
 
+import pickle
 import threading
 from dataclasses import replace
 
@@ -76,13 +77,31 @@ class FleetPlugin(WorkerPlugin):
             self._all.clear()
 
 
-def run_task(jobs: tuple[LogJob, ...], plugin: str) -> list[dict]:
+def run_task(jobs: tuple[LogJob, ...], plugin: str) -> bytes:
     """Logs on this worker, one after the other (one in memory at a time): their summary
-    rows (:func:`frictionlab.fleet.tasks.process_log`, which never raises for a log)."""
+    rows (:func:`frictionlab.fleet.tasks.process_log`, which never raises for a log),
+    pickled (:func:`task_rows` reads them).
+
+    One ``bytes`` object, not the list of dicts: Dask measures a task's result when it
+    is stored and again when it is sent (``sizeof``, which samples a dict's items at
+    random), 0.3 ms each time for the eight rows of a task, and a bytes object it sends
+    as it is: Dask's share of a worker's CPU went from 10 % to 4 % (py-spy, docs/fleet.md
+    "Speed").
+    """
     worker = get_worker()
     state: FleetPlugin = worker.plugins[plugin]
     if state.error:
-        return [{"log": job.given, "partition": f"log={job.partition}", "status": "failed",
+        rows = [{"log": job.given, "partition": f"log={job.partition}", "status": "failed",
                  "message": state.error, "worker": worker.address} for job in jobs]
-    estimators = state.estimators()
-    return [process_log(job, state.spec, estimators, worker.address) for job in jobs]
+    else:
+        estimators = state.estimators()
+        rows = [process_log(job, state.spec, estimators, worker.address) for job in jobs]
+    return pickle.dumps(rows, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def task_rows(result: bytes) -> list[dict]:
+    """The summary rows of a finished task (the result of :func:`run_task`)."""
+    rows = pickle.loads(result)  # noqa: S301 -- our own task's result, from our cluster
+    if not isinstance(rows, list):
+        raise TypeError(f"a task's result holds {type(rows).__name__}, not its rows")
+    return rows

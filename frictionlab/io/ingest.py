@@ -45,7 +45,7 @@ from frictionlab.errors import UserInputError
 from frictionlab.io import mdf
 from frictionlab.io.channels import ChannelMap, ChannelSpec, identity_map, load_channel_map
 from frictionlab.io.input_files import excerpt
-from frictionlab.io.readers import log_header, read_table
+from frictionlab.io.readers import TableFile
 from frictionlab.io.record import ExtraColumnsWarning, Log, LogError
 from frictionlab.io.validation import (
     MAX_RATE,
@@ -60,8 +60,10 @@ from frictionlab.io.validation import (
     constant_runs,
     first_run,
     format_value,
-    plausible_everywhere,
+    median,
+    plausible_range,
     spike_mask,
+    value_range,
 )
 from frictionlab.models.signals import (
     CANONICAL_COLUMNS,
@@ -271,26 +273,26 @@ def _listed(names: Iterable[str]) -> str:
 def _read_table_source(path: Path, cmap: ChannelMap | None, notes: list[str]
                        ) -> tuple[ChannelMap, dict[str, tuple[np.ndarray, np.ndarray]],
                                   np.ndarray | None]:
-    header = log_header(path)
-    if cmap is None:
-        cmap = identity_map(header)
-        extras = [h for h in dict.fromkeys(header) if h not in CANONICAL_COLUMNS]
-        if extras:
-            warnings.warn(f"{path}: ignoring non-canonical column(s) {_listed(extras)}",
-                          ExtraColumnsWarning, stacklevel=3)
-    t_spec = cmap.spec("t") or ChannelSpec("t", "t", "s")
-    if t_spec.source not in header:
-        how = (f"the channel map {cmap.name} names {t_spec.source!r}" if cmap.spec("t")
-               else "map 't' to the time column in the channel map")
-        raise LogError(f"no time column {t_spec.source!r} ({how}); the file has: "
-                       f"{_listed(header)}", path, column="t", located=False)
-    for col, spec in cmap.channels.items():
-        if spec.source not in header:
-            raise LogError(f"source channel {spec.source!r} for {col!r} (channel map "
-                           f"{cmap.name}) is not in the file; the file has: {_listed(header)}",
-                           path, column=col, located=False)
-    data = read_table(path, [t_spec.source, *(s.source for s in cmap.channels.values())],
-                      header=header)
+    with TableFile(path) as table:  # opened once for the header and the data
+        header = table.header
+        if cmap is None:
+            cmap = identity_map(header)
+            extras = [h for h in dict.fromkeys(header) if h not in CANONICAL_COLUMNS]
+            if extras:
+                warnings.warn(f"{path}: ignoring non-canonical column(s) {_listed(extras)}",
+                              ExtraColumnsWarning, stacklevel=3)
+        t_spec = cmap.spec("t") or ChannelSpec("t", "t", "s")
+        if t_spec.source not in header:
+            how = (f"the channel map {cmap.name} names {t_spec.source!r}" if cmap.spec("t")
+                   else "map 't' to the time column in the channel map")
+            raise LogError(f"no time column {t_spec.source!r} ({how}); the file has: "
+                           f"{_listed(header)}", path, column="t", located=False)
+        for col, spec in cmap.channels.items():
+            if spec.source not in header:
+                raise LogError(f"source channel {spec.source!r} for {col!r} (channel map "
+                               f"{cmap.name}) is not in the file; the file has: "
+                               f"{_listed(header)}", path, column=col, located=False)
+        data = table.read([t_spec.source, *(s.source for s in cmap.channels.values())])
     t = t_spec.convert(data[t_spec.source])
     _check_time_column(t, path, "t")
     check_time_base(t, path)
@@ -327,13 +329,6 @@ def _check_time_column(t: np.ndarray, path: Path, name: str) -> None:
         check_time(t, path)
     except LogError as exc:
         raise LogError(exc.problem, path, column=name, rows=exc.rows) from None
-
-
-def _all_finite(values: np.ndarray) -> bool:
-    """Whether a column has samples and every one is finite, from its minimum and maximum
-    (a NaN or an infinity makes one of them non-finite): two reductions, no mask."""
-    return (values.size > 0 and math.isfinite(float(np.min(values)))
-            and math.isfinite(float(np.max(values))))
 
 
 def _check_values(col: str, spec: ChannelSpec, values: np.ndarray, path: Path,
@@ -375,7 +370,7 @@ def _check_required(raw: Mapping[str, object], uses: tuple[str, ...], path: Path
 
 
 def _period(t: np.ndarray) -> float:
-    return float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
+    return median(np.diff(t)) if t.shape[0] > 1 else 0.0
 
 
 def _align(ts: np.ndarray, vs: np.ndarray, grid: np.ndarray, max_bridge: float,
@@ -550,11 +545,14 @@ def load_measurements(
     rejected_values: dict[str, np.ndarray] = {}
     had_nan: set[str] = set()
     finite: dict[str, bool] = {}  # columns with every sample finite (most of them)
+    ranges: dict[str, tuple[float, float]] = {}  # their minimum and maximum, when known
     for col, (t, v) in raw.items():
-        if plausible_everywhere(col, v):  # the common case: no gap, spike or bad value
+        lo, hi = value_range(v)
+        if plausible_range(col, lo, hi):  # the common case: no gap, spike or bad value
             finite[col] = True
+            ranges[col] = (lo, hi)
             continue
-        finite[col] = _all_finite(v)
+        finite[col] = math.isfinite(lo) and math.isfinite(hi)  # a NaN makes both NaN
         if not finite[col] and np.isnan(v).any():
             had_nan.add(col)
         spikes = spike_mask(col, v)
@@ -623,37 +621,54 @@ def load_measurements(
     infos = []
     longest: dict[str, tuple[float, float, float]] = {}
     stuck_notes: dict[str, str] = {}
+    grid_resets_used = False  # a column on the grid without gaps resets only there
     for col, (t, v) in raw.items():
         all_ok = finite[col]
         n_rejected = int(rejected[col].size) if col in rejected else 0
-        if all_ok:
-            tv, vv = t, v
-        else:
-            ok = np.isfinite(v)
-            tv, vv = t[ok], v[ok]
-        period = grid_period if on_grid and all_ok else _period(tv)
-        values, b, h, r = _align(t, v, grid, bridge, on_grid, period, grid_resets, all_ok)
-        columns[col] = values
-        if col in QUALITY_COLUMNS:
-            hold |= h
-            bridged |= b
-            reset |= r
         spec = cmap.channels[col]
-        infos.append(ChannelInfo(
-            col, spec.source, spec.describe(), int(v.shape[0]),
-            1.0 / period if period > 0 else 0.0,
-            float(tv[0]) if tv.size else np.nan, float(tv[-1]) if tv.size else np.nan,
-            float(vv.min()) if vv.size else np.nan, float(vv.max()) if vv.size else np.nan,
-            int(v.shape[0] - tv.shape[0]) - n_rejected, int(b.sum()), int(h.sum()),
-            n_rejected))
-        if col in QUALITY_COLUMNS and b.any() and col in had_nan:  # spikes alone: one note
-            notes.append(f"column {col!r}: short run(s) of missing samples bridged by "
-                         f"interpolation: {_runs_text(b, grid)}")
-        if col in QUALITY_COLUMNS and h.any():
-            notes.append(f"column {col!r}: no data for {_runs_text(h, grid)}: the estimator "
-                         "holds mu_hat there (open_loop) and restarts its filters after")
+        if on_grid and all_ok:
+            # the common case (the file's own time stamps, every sample valid): the values
+            # as they are, nothing bridged or held, a reset after each time gap of the grid
+            # -- what _align gives, without its flag arrays (a dozen numpy calls a column)
+            tv, vv = t, v
+            columns[col] = v
+            period = grid_period
+            lo, hi = ranges[col] if col in ranges else (float(v.min()), float(v.max()))
+            if col in QUALITY_COLUMNS:
+                grid_resets_used = True
+            infos.append(ChannelInfo(
+                col, spec.source, spec.describe(), int(v.shape[0]),
+                1.0 / period if period > 0 else 0.0, float(t[0]), float(t[-1]), lo, hi,
+                0, 0, 0, n_rejected))
+        else:
+            if all_ok:
+                tv, vv = t, v
+            else:
+                ok = np.isfinite(v)
+                tv, vv = t[ok], v[ok]
+            period = grid_period if on_grid and all_ok else _period(tv)
+            values, b, h, r = _align(t, v, grid, bridge, on_grid, period, grid_resets, all_ok)
+            columns[col] = values
+            if col in QUALITY_COLUMNS:
+                hold |= h
+                bridged |= b
+                reset |= r
+            infos.append(ChannelInfo(
+                col, spec.source, spec.describe(), int(v.shape[0]),
+                1.0 / period if period > 0 else 0.0,
+                float(tv[0]) if tv.size else np.nan, float(tv[-1]) if tv.size else np.nan,
+                float(vv.min()) if vv.size else np.nan, float(vv.max()) if vv.size else np.nan,
+                int(v.shape[0] - tv.shape[0]) - n_rejected, int(b.sum()), int(h.sum()),
+                n_rejected))
+            if col in QUALITY_COLUMNS and b.any() and col in had_nan:  # spikes alone: one note
+                notes.append(f"column {col!r}: short run(s) of missing samples bridged by "
+                             f"interpolation: {_runs_text(b, grid)}")
+            if col in QUALITY_COLUMNS and h.any():
+                notes.append(f"column {col!r}: no data for {_runs_text(h, grid)}: the "
+                             "estimator holds mu_hat there (open_loop) and restarts its "
+                             "filters after")
         if col != "grade" and col != "mu_ref":
-            s0, s1, val = constant_runs(tv, vv, STUCK_AFTER)
+            s0, s1, val = constant_runs(tv, vv, STUCK_AFTER, finite=True)
             if s0.size:
                 i = int(np.argmax(s1 - s0))
                 longest[col] = (float(s0[i]), float(s1[i]), float(val[i]))
@@ -664,6 +679,9 @@ def load_measurements(
                     f"{format_value(round(longest[col][1] - longest[col][0], 6))} s "
                     f"(t = {format_value(longest[col][0])}-{format_value(longest[col][1])} s"
                     f"{f'; {s0.size} such runs' if s0.size > 1 else ''}) — a stuck sensor?")
+
+    if grid_resets_used:
+        reset[grid_resets] = True
 
     # ---- plausibility cross-checks (a required channel: error; else a warning)
     stuck = check_stuck(columns, longest)

@@ -29,7 +29,8 @@ from frictionlab.io.record import ExtraColumnsWarning, Log, LogError, log_format
 from frictionlab.io.validation import first_run, rows_in_total, validate_columns
 from frictionlab.models.signals import CANONICAL_COLUMNS, REQUIREMENTS, required_columns
 
-__all__ = ["MAX_HEADER_BYTES", "check_log_path", "log_header", "read_log", "read_table"]
+__all__ = ["MAX_HEADER_BYTES", "TableFile", "check_log_path", "log_header", "read_log",
+           "read_table"]
 
 
 def _uses_of(require: str | Iterable[str]) -> tuple[str, ...]:
@@ -402,6 +403,71 @@ def read_log(path: str | os.PathLike[str], require: str | Iterable[str] = ("late
 # --------------------------------------------------------------------------- raw tables
 
 
+class TableFile:
+    """An open CSV or Parquet log: its header at once, then named columns
+    (:meth:`read`).
+
+    What :func:`log_header` and :func:`read_table` do, for a caller that looks at the
+    header before it reads (:func:`frictionlab.io.ingest.load_measurements`): the file
+    is checked and opened once -- a Parquet file's footer parsed once, a CSV header line
+    read once -- instead of once for the header and again for the data.  Use it as a
+    context manager (or :meth:`close` it).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.csv`` or ``.parquet`` file.
+
+    Attributes
+    ----------
+    path : Path
+    header : list of str
+        The column names, in file order (CSV: stripped of surrounding spaces).
+
+    Raises
+    ------
+    LogError
+        As :func:`log_header`: the file is missing, a directory, unreadable, empty, not
+        a readable Parquet file, or has an unsupported extension.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self._format = log_format(self.path)
+        check_log_path(self.path)
+        self._pfile: pq.ParquetFile | None = None
+        if self._format == "csv":
+            self.header, self._first_line_bytes = _read_csv_header(self.path)
+            return
+        self._pfile = _open_parquet(self.path)
+        try:
+            self.header = list(self._pfile.schema_arrow.names)
+        except BaseException:
+            self.close()
+            raise
+
+    def read(self, names: Iterable[str]) -> dict[str, np.ndarray]:
+        """Named numeric columns, missing cells as NaN (see :func:`read_table`)."""
+        where = _positions(self.path, self.header, names)
+        if self._format == "csv":
+            return _read_csv_lenient(self.path, self.header, where, self._first_line_bytes)
+        if self._pfile is None:
+            raise ValueError(f"{self.path}: the file was closed")
+        return _read_parquet_lenient(self._pfile, self.path, where)
+
+    def close(self) -> None:
+        """Close the file (a Parquet file's handle; a CSV file is not held open)."""
+        if self._pfile is not None:
+            self._pfile.close()
+            self._pfile = None
+
+    def __enter__(self) -> TableFile:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def log_header(path: str | os.PathLike[str]) -> list[str]:
     """Column names of a CSV or Parquet file, in file order, without reading the data.
 
@@ -421,19 +487,23 @@ def log_header(path: str | os.PathLike[str]) -> list[str]:
         If the file is missing, a directory, unreadable, empty, or has an
         unsupported extension.
     """
-    path = Path(path)
-    fmt = log_format(path)
-    check_log_path(path)
-    if fmt == "csv":
-        return _read_csv_header(path)[0]
-    try:
-        pfile = pq.ParquetFile(path)
-    except (pa.ArrowException, OSError, ValueError) as exc:
-        raise LogError(f"not a readable Parquet file: {exc}", path) from None
-    try:
-        return list(pfile.schema_arrow.names)
-    finally:
-        pfile.close()
+    with TableFile(path) as table:
+        return table.header
+
+
+def _positions(path: Path, header: list[str], names: Iterable[str]) -> dict[str, int]:
+    """Header position of each wanted name (once each, in the order given)."""
+    where: dict[str, int] = {}
+    for name in dict.fromkeys(names):
+        hits = [i for i, h in enumerate(header) if h == name]
+        if not hits:
+            listed = ", ".join(_shorten(n) or "''" for n in header[:30])
+            raise LogError(f"no column {name!r}; the file has: {listed or 'nothing'}",
+                           path, column=name, located=False)
+        if len(hits) > 1:
+            raise LogError(f"appears {len(hits)} times in the header", path, column=name)
+        where[name] = hits[0]
+    return where
 
 
 def read_table(path: str | os.PathLike[str], names: Iterable[str],
@@ -443,7 +513,8 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str],
     Unlike :func:`read_log`, the column names are free (vendor channel names) and a
     missing value (an empty CSV cell, a Parquet null, ``nan``) is NaN instead of an
     error, as in a multi-rate export where a slow channel fills every n-th row. Values
-    are not range-checked: the caller converts units first.
+    are not range-checked: the caller converts units first.  A caller that needs the
+    header first opens the file once with :class:`TableFile`.
 
     Parameters
     ----------
@@ -452,8 +523,8 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str],
     names : iterable of str
         Columns to read; each must appear exactly once in the header.
     header : list of str, optional
-        The file's header (:func:`log_header`) if the caller has read it: the file is
-        then not opened for it again.
+        The file's header (:func:`log_header`) if the caller has read it: its names are
+        looked up instead of the file's.
 
     Returns
     -------
@@ -468,30 +539,72 @@ def read_table(path: str | os.PathLike[str], names: Iterable[str],
         non-numeric Parquet column.
     """
     path = Path(path)
-    wanted = list(dict.fromkeys(names))
     if header is None:
-        header = log_header(path)
-    else:
-        check_log_path(path)
-    where: dict[str, int] = {}
-    for name in wanted:
-        hits = [i for i, h in enumerate(header) if h == name]
-        if not hits:
-            listed = ", ".join(_shorten(n) or "''" for n in header[:30])
-            raise LogError(f"no column {name!r}; the file has: {listed or 'nothing'}",
-                           path, column=name, located=False)
-        if len(hits) > 1:
-            raise LogError(f"appears {len(hits)} times in the header", path, column=name)
-        where[name] = hits[0]
+        with TableFile(path) as table:
+            return table.read(names)
+    check_log_path(path)
+    where = _positions(path, header, names)
     if log_format(path) == "csv":
-        return _read_csv_lenient(path, header, where)
-    return _read_parquet_lenient(path, where)
+        return _read_csv_lenient(path, header, where, _read_csv_header(path)[1])
+    pfile = _open_parquet(path)
+    try:
+        return _read_parquet_lenient(pfile, path, where)
+    finally:
+        pfile.close()
 
 
-def _read_csv_lenient(path: Path, names: list[str], where: dict[str, int]) -> dict[str, np.ndarray]:
+def _open_parquet(path: Path) -> pq.ParquetFile:
+    try:
+        return pq.ParquetFile(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise LogError(f"not a readable Parquet file: {exc}", path) from None
+
+
+def _read_csv_floats(path: Path, names: list[str], where: dict[str, int],
+                     first_line_bytes: int) -> dict[str, np.ndarray] | None:
+    """The wanted columns parsed to float64 in the CSV reader itself (empty cells as
+    NaN), or None if any of their cells is not a plain number, or pyarrow cannot read
+    the file: the caller then reads them as strings and parses each column
+    (:func:`_read_csv_lenient`), which names what is wrong.
+
+    Both parse with Arrow's float parser after trimming blanks, so what this accepts
+    gets the same value either way (tested cell by cell in ``tests/test_fleet.py``); a
+    cell only the second accepts (``" "``, a non-breaking space around a number) falls
+    back to it.  Four to five compute calls per column fewer: 2 ms of a 1250-row log.
+    """
+    import pyarrow.csv as pacsv
+
+    if not first_line_bytes:
+        return None
+    keys = [f"c{i}" for i in range(len(names))]
+    wanted = [keys[i] for i in sorted(set(where.values()))]
+    block_size = max(1 << 20, 2 * first_line_bytes)  # as _read_csv_strings
+    try:
+        table = pacsv.read_csv(
+            path,
+            read_options=pacsv.ReadOptions(column_names=keys, skip_rows=1, block_size=block_size),
+            convert_options=pacsv.ConvertOptions(
+                column_types={k: pa.float64() for k in wanted},
+                include_columns=wanted,
+                null_values=[""],
+                strings_can_be_null=False,
+            ),
+        )
+    except (pa.ArrowException, UnicodeError, OSError, ValueError):
+        return None
+    if table.num_rows == 0:
+        return None
+    # writable copies, as the string path gives
+    return {name: np.array(arrow_float64(table.column(keys[i]))) for name, i in where.items()}
+
+
+def _read_csv_lenient(path: Path, names: list[str], where: dict[str, int],
+                      first_line_bytes: int) -> dict[str, np.ndarray]:
     import pyarrow.compute as pc
 
-    _, first_line_bytes = _read_csv_header(path)
+    fast = _read_csv_floats(path, names, where, first_line_bytes)
+    if fast is not None:
+        return fast
     table, keys = _read_csv_strings(path, names, where, first_line_bytes)
     columns: dict[str, np.ndarray] = {}
     for name, i in where.items():
@@ -509,23 +622,17 @@ def _read_csv_lenient(path: Path, names: list[str], where: dict[str, int]) -> di
     return columns
 
 
-def _read_parquet_lenient(path: Path, where: dict[str, int]) -> dict[str, np.ndarray]:
+def _read_parquet_lenient(pfile: pq.ParquetFile, path: Path,
+                          where: dict[str, int]) -> dict[str, np.ndarray]:
+    schema = pfile.schema_arrow
+    for name, i in where.items():
+        typ = schema.field(i).type
+        if not (pa.types.is_integer(typ) or pa.types.is_floating(typ)):
+            raise LogError(f"has type {typ}; expected a numeric column", path, column=name)
     try:
-        pfile = pq.ParquetFile(path)
+        table = pfile.read(columns=list(where))
     except (pa.ArrowException, OSError, ValueError) as exc:
-        raise LogError(f"not a readable Parquet file: {exc}", path) from None
-    try:
-        schema = pfile.schema_arrow
-        for name, i in where.items():
-            typ = schema.field(i).type
-            if not (pa.types.is_integer(typ) or pa.types.is_floating(typ)):
-                raise LogError(f"has type {typ}; expected a numeric column", path, column=name)
-        try:
-            table = pfile.read(columns=list(where))
-        except (pa.ArrowException, OSError, ValueError) as exc:
-            raise LogError(f"cannot read the Parquet data: {exc}", path) from None
-    finally:
-        pfile.close()
+        raise LogError(f"cannot read the Parquet data: {exc}", path) from None
     if table.num_rows == 0:
         raise LogError("no data rows", path)
     columns: dict[str, np.ndarray] = {}

@@ -40,10 +40,13 @@ __all__ = [
     "constant_runs",
     "first_run",
     "format_value",
+    "median",
     "nominal_rate",
+    "plausible_range",
     "rows_in_total",
     "spike_mask",
     "validate_columns",
+    "value_range",
 ]
 
 
@@ -53,6 +56,35 @@ def format_value(x: float) -> str:
     if all(ch not in s for ch in ".eni"):  # not 1.5, 1e+07, nan, inf
         s += ".0"
     return s
+
+
+def median(values: np.ndarray) -> float:
+    """``float(np.median(values))`` of a 1-D array, the same value without numpy's
+    general machinery (axes, output arrays, the mean of a slice: 30-50 us a call, and a
+    log's checks take several).
+
+    The middle order statistic of the samples, or the mean ``(a + b) / 2`` of the two
+    middle ones, summed from 0.0 (what ``np.median`` computes, to the bit, signed zeros
+    included); NaN if any sample is NaN.
+    Anything but a non-empty 1-D float64 array goes to ``np.median`` itself.
+    """
+    a = np.asarray(values)
+    n = a.shape[0] if a.ndim == 1 else 0
+    if n == 0 or a.dtype != np.float64:
+        return float(np.median(a))
+    h = n // 2
+    # the last position too: NaN sorts last, and np.median returns NaN for any NaN
+    part = np.partition(a, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1))
+    if math.isnan(part[n - 1]):
+        return math.nan
+    # np.median's mean sums from 0.0 (so that a median of -0.0 is 0.0, as there)
+    if n % 2:
+        return 0.0 + float(part[h])
+    lo, hi = float(part[h - 1]), float(part[h])
+    total = 0.0 + lo + hi
+    if math.isinf(total) and math.isfinite(lo) and math.isfinite(hi):
+        return float(np.median(a))  # an overflow: numpy's value and its warning
+    return total / 2.0
 
 
 def first_run(mask: np.ndarray) -> tuple[int, int, int]:
@@ -144,7 +176,7 @@ def nominal_rate(t: np.ndarray) -> float:
     t = np.asarray(t, dtype=np.float64)
     if t.shape[0] < 2:
         return 0.0
-    dt = float(np.median(np.diff(t)))
+    dt = median(np.diff(t))
     return 1.0 / dt if dt > 0.0 else float("inf")
 
 
@@ -238,7 +270,23 @@ def plausible_everywhere(name: str, values: np.ndarray) -> bool:
     """True if every value of channel `name` is finite and within its plausible range:
     then neither :func:`spike_mask` nor :func:`check_range` finds anything (two
     reductions over the column answer it)."""
-    return _finite_in_range(channel(name), np.asarray(values, dtype=np.float64))
+    return plausible_range(name, *value_range(values))
+
+
+def value_range(values: np.ndarray) -> tuple[float, float]:
+    """``(minimum, maximum)`` of a column (NaN for both if it has a NaN or no sample)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return math.nan, math.nan
+    return float(np.min(values)), float(np.max(values))
+
+
+def plausible_range(name: str, lo: float, hi: float) -> bool:
+    """:func:`plausible_everywhere` from the column's :func:`value_range` ``(lo, hi)``,
+    for a caller that keeps the two (the same answer)."""
+    ch = channel(name)
+    return (math.isfinite(lo) and math.isfinite(hi) and ch.plausible_min <= lo
+            and hi <= ch.plausible_max)
 
 
 def check_range(name: str, values: np.ndarray, path: str | os.PathLike[str] | None = None) -> None:
@@ -487,21 +535,22 @@ def spike_mask(name: str, values: np.ndarray, max_fraction: float = SPIKE_MAX_FR
     return mask
 
 
-def constant_runs(t: np.ndarray, v: np.ndarray, min_duration: float
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def constant_runs(t: np.ndarray, v: np.ndarray, min_duration: float, *,
+                  finite: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Runs of identical valid values lasting at least `min_duration` [s] (> 0).
 
-    NaN samples are skipped (a run may span a gap). Fewer than three valid samples give
-    no runs.
+    NaN samples are skipped (a run may span a gap); `finite`: the caller knows there
+    are none. Fewer than three valid samples give no runs.
 
     Returns
     -------
     t_start, t_end, value : ndarray
         Per run: first and last time stamp [s] and the repeated value.
     """
-    ok = np.isfinite(v)
-    if not ok.all():
-        t, v = t[ok], v[ok]
+    if not finite:
+        ok = np.isfinite(v)
+        if not ok.all():
+            t, v = t[ok], v[ok]
     empty = np.zeros(0)
     if t.shape[0] < 3:
         return empty, empty, empty
@@ -537,7 +586,7 @@ def _median_ratio(num: np.ndarray, den: np.ndarray, mask: np.ndarray) -> tuple[f
     if n < CHECK_MIN_SAMPLES:
         return math.nan, n
     idx = idx[:: -(-n // CHECK_MAX_SAMPLES)]
-    return float(np.median(num[idx] / den[idx])), n
+    return median(num[idx] / den[idx]), n
 
 
 def _amplitude_ratio(num: np.ndarray, den: np.ndarray, mask: np.ndarray
@@ -603,7 +652,7 @@ def check_wheel_speeds(columns: Mapping[str, np.ndarray], wheel_radius: float | 
     if not radii:
         return []
     findings = []
-    r_med = float(np.median([r for r, _ in radii.values()]))
+    r_med = median(np.array([r for r, _ in radii.values()]))
     odd = set()
     if len(radii) >= 3:  # two wheels have no majority
         for w, (r, _) in radii.items():
@@ -624,7 +673,7 @@ def check_wheel_speeds(columns: Mapping[str, np.ndarray], wheel_radius: float | 
                             "the wheels disagree with each other at the same vx (vx / omega = "
                             + ", ".join(f"{w} {r:.3g} m" for w, (r, _) in radii.items())
                             + "): a wrong unit, scale or wheel position in the map?")]
-        r_med = float(np.median([r for w, (r, _) in radii.items() if w not in odd]))
+        r_med = median(np.array([r for w, (r, _) in radii.items() if w not in odd]))
     n = max(n for w, (_, n) in radii.items() if w not in odd)
     over = f"median over {len(radii) - len(odd)} wheel(s), {n} samples above " \
            f"{CHECK_MIN_SPEED:g} m/s"
