@@ -18,12 +18,12 @@ import gc
 import importlib
 import importlib.util
 import logging
-import signal
 import sys
 from collections.abc import Sequence
 
 from frictionlab import __version__
 from frictionlab.errors import FrictionlabFailure, UserInputError
+from frictionlab.interrupts import InterruptHandlers, Terminated
 
 COMMANDS = {
     "simulate": "simulate a maneuver and write a canonical log",
@@ -89,9 +89,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
-    previous = _on_sigterm_raise()
     try:
-        return int(args.handler(args) or EXIT_OK)
+        with InterruptHandlers():
+            return int(args.handler(args) or EXIT_OK)
     except UserInputError as exc:  # config, log, arguments (frictionlab.errors)
         print(f"frictionlab {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -108,9 +108,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"frictionlab {args.command}: interrupted", file=sys.stderr)
         return 130
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def console() -> int:
@@ -125,24 +122,6 @@ def console() -> int:
     code = main()
     gc.freeze()
     return code
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (``kill``, ``timeout``, a CI cancel), raised like Ctrl-C so that every
-    clean-up path (temporary files, the run status) runs; exit code 143."""
-
-
-def _raise_terminated(signum, frame) -> None:
-    raise Terminated
-
-
-def _on_sigterm_raise():
-    """Make SIGTERM raise :class:`Terminated`; returns the previous handler (None when not
-    in the main thread, where handlers cannot be set)."""
-    try:
-        return signal.signal(signal.SIGTERM, _raise_terminated)
-    except ValueError:
-        return None
 
 
 if __name__ == "__main__":  # pragma: no cover
