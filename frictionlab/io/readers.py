@@ -194,6 +194,27 @@ def _first_unparsable(values: pa.Array) -> int:
     return lo
 
 
+def _arrow_read_csv(path: Path, names: list[str], where: dict[str, int],
+                    first_line_bytes: int, column_type: pa.DataType,
+                    **convert) -> tuple[pa.Table, list[str]]:
+    """The wanted columns of a CSV (those in ``where``) read by pyarrow as
+    ``column_type``, keyed ``c0, c1, ...`` by position: ``(table, keys)``.  ``convert``
+    adds to pyarrow's ``ConvertOptions``; raises what pyarrow raises."""
+    import pyarrow.csv as pacsv
+
+    keys = [f"c{i}" for i in range(len(names))]
+    wanted = [keys[i] for i in sorted(set(where.values()))]
+    # pyarrow needs the skipped header line to fit in one block
+    block_size = max(1 << 20, 2 * first_line_bytes)
+    table = pacsv.read_csv(
+        path,
+        read_options=pacsv.ReadOptions(column_names=keys, skip_rows=1, block_size=block_size),
+        convert_options=pacsv.ConvertOptions(
+            column_types={k: column_type for k in wanted}, include_columns=wanted,
+            strings_can_be_null=False, **convert))
+    return table, keys
+
+
 def _read_csv_strings(path: Path, names: list[str], where: dict[str, int],
                       first_line_bytes: int) -> tuple[pa.Table, list[str]]:
     """The wanted columns of a CSV as strings (cells are parsed and diagnosed later).
@@ -201,24 +222,10 @@ def _read_csv_strings(path: Path, names: list[str], where: dict[str, int],
     Columns are keyed ``c0, c1, ...`` by position; raises :class:`LogError` for a file
     without data rows or one pyarrow cannot read (diagnosed by :func:`_diagnose_csv`).
     """
-    import pyarrow.csv as pacsv
-
     if not first_line_bytes:
         raise LogError("no data rows (the file has a header only)", path)
-    keys = [f"c{i}" for i in range(len(names))]
-    wanted = [keys[i] for i in sorted(set(where.values()))]
-    # pyarrow needs the skipped header line to fit in one block
-    block_size = max(1 << 20, 2 * first_line_bytes)
     try:
-        table = pacsv.read_csv(
-            path,
-            read_options=pacsv.ReadOptions(column_names=keys, skip_rows=1, block_size=block_size),
-            convert_options=pacsv.ConvertOptions(
-                column_types={k: pa.string() for k in wanted},
-                include_columns=wanted,
-                strings_can_be_null=False,
-            ),
-        )
+        table, keys = _arrow_read_csv(path, names, where, first_line_bytes, pa.string())
     except (pa.ArrowException, UnicodeError, OSError, ValueError) as exc:
         _diagnose_csv(path, names, where, exc)
     if table.num_rows == 0:
@@ -572,24 +579,11 @@ def _read_csv_floats(path: Path, names: list[str], where: dict[str, int],
     cell only the second accepts (``" "``, a non-breaking space around a number) falls
     back to it.  Four to five compute calls per column fewer: 2 ms of a 1250-row log.
     """
-    import pyarrow.csv as pacsv
-
     if not first_line_bytes:
         return None
-    keys = [f"c{i}" for i in range(len(names))]
-    wanted = [keys[i] for i in sorted(set(where.values()))]
-    block_size = max(1 << 20, 2 * first_line_bytes)  # as _read_csv_strings
     try:
-        table = pacsv.read_csv(
-            path,
-            read_options=pacsv.ReadOptions(column_names=keys, skip_rows=1, block_size=block_size),
-            convert_options=pacsv.ConvertOptions(
-                column_types={k: pa.float64() for k in wanted},
-                include_columns=wanted,
-                null_values=[""],
-                strings_can_be_null=False,
-            ),
-        )
+        table, keys = _arrow_read_csv(path, names, where, first_line_bytes, pa.float64(),
+                                      null_values=[""])
     except (pa.ArrowException, UnicodeError, OSError, ValueError):
         return None
     if table.num_rows == 0:
