@@ -19,9 +19,10 @@ of it outside the tasks, ``(workers * wall - sum of task times) / logs`` (schedu
 alone); the CPU time of this process (the client and, on a local cluster, the
 scheduler) per log; the workers' CPU time and minor page faults (fresh memory pages)
 per log; each worker's peak resident memory, and the largest log's size in memory.
-The machine's load average is reported before and after: this 2-core machine is shared;
-so is ``machine_scaling``, what two CPU-bound processes get done together relative to
-one alone at that moment (2.0 on two idle cores), the ceiling of the speed-up then.
+The machine's load average is reported before and after (this 2-core machine is
+shared), and before each round ``machine_scaling``, what two CPU-bound processes get
+done together relative to one alone at that moment (2.0 on two idle cores), the
+ceiling of the speed-up then.
 
 ``--logs-per-task 8,1`` runs each worker count with tasks of up to 8 logs (the
 command's default, :func:`frictionlab.fleet.batch.task_sizes`) and with one log per
@@ -30,8 +31,13 @@ task; ``--dask tuned,default`` with the local cluster of the command
 by side in one run, a speed-up for each combination.  Besides the measured speed-up, the
 one two idle cores would allow from the CPU time per log (this machine is shared).
 
+The whole comparison is repeated ``--rounds`` times (default 5), the worker counts in
+alternating order, and the speed-up reported is the median over the rounds, with its
+range and each round's ``machine_scaling``: one round alone says little on a shared
+machine (single rounds ranged from 1.14 to 2.56 on the same code).
+
 Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2] [--logs-per-task 8]
-[--dask tuned]``
+[--dask tuned] [--rounds 5]``
 """
 
 from __future__ import annotations
@@ -210,6 +216,8 @@ def main() -> None:
     ap.add_argument("--gains", default="designed_jaguar_s_type")
     ap.add_argument("--logs-per-task", default="8",
                     help="most logs per task, comma separated (each with every worker count)")
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="rounds of every run; the speed-up is their median")
     ap.add_argument("--dask", default="tuned",
                     help="tuned (the command's local cluster) and/or default (Dask's settings)")
     args = ap.parse_args()
@@ -218,8 +226,7 @@ def main() -> None:
     per_task = [int(k) for k in args.logs_per_task.split(",")]
     variants = [(k, d) for d in dask_settings for k in per_task]
     result: dict = {"python": platform.python_version(), "machine": platform.machine(),
-                    "cpus": os.cpu_count(), "load_before": list(os.getloadavg()),
-                    "machine_scaling_before": machine_scaling()}
+                    "cpus": os.cpu_count(), "load_before": list(os.getloadavg())}
     configs = EstimateConfigs(load_vehicle("jaguar_s_type"), load_gains(args.gains),
                               load_estimator_settings(None))
     with tempfile.TemporaryDirectory() as tmp:
@@ -229,20 +236,35 @@ def main() -> None:
         result["fleet"]["make_s"] = time.perf_counter() - t0
         jobs = log_jobs(expand_logs([str(tmp / "logs")]))
         warmup = jobs[:4]
-        # the worker counts of one task size one after the other: the two runs of a
-        # speed-up are close in time on this shared machine
-        runs = [run_one(w, jobs, warmup, tmp / f"w{w}-k{k}-{d}", configs, k, d)
-                for k, d in variants for w in counts]
+        # rounds: each variant's worker counts one after the other, so that the two runs
+        # of a speed-up are close in time on this shared machine, in alternating order
+        # (1, 2 then 2, 1: neither count always runs first), the machine's scaling
+        # measured before each round
+        runs, rounds = [], []
+        for rnd in range(args.rounds):
+            scaling = machine_scaling()
+            order = counts if rnd % 2 == 0 else counts[::-1]
+            these = [dict(run_one(w, jobs, warmup, tmp / f"r{rnd}-w{w}-k{k}-{d}", configs,
+                                  k, d), round=rnd)
+                     for k, d in variants for w in order]
+            runs += these
+            by = {(r["workers"], r["max_logs_per_task"], r["dask"]): r for r in these}
+            rounds.append({"round": rnd, "machine_scaling": scaling, "speedup": {
+                f"{k} logs/task, {d}": by[2, k, d]["logs_per_s"] / by[1, k, d]["logs_per_s"]
+                for k, d in variants if (1, k, d) in by and (2, k, d) in by}})
     result["runs"] = runs
+    result["rounds"] = rounds
     result["load_after"] = list(os.getloadavg())
     result["machine_scaling_after"] = machine_scaling()
-    by = {(r["workers"], r["max_logs_per_task"], r["dask"]): r for r in runs}
-    pairs = [(k, d) for k, d in variants if (1, k, d) in by and (2, k, d) in by]
-    speedups = {f"{k} logs/task, {d}": by[2, k, d]["logs_per_s"] / by[1, k, d]["logs_per_s"]
-                for k, d in pairs}
+    pairs = list(rounds[0]["speedup"]) if rounds else []
+    speedups = {v: float(np.median([r["speedup"][v] for r in rounds])) for v in pairs}
     if speedups:
+        # the median over the rounds: one round can be hit by another job on either side
         result["speedup_2_over_1"] = next(iter(speedups.values()))
         result["speedup_2_over_1_by_variant"] = speedups
+        result["speedup_2_over_1_range"] = [
+            min(r["speedup"][pairs[0]] for r in rounds),
+            max(r["speedup"][pairs[0]] for r in rounds)]
     for r in runs:
         r["cpu_ms_per_log"] = (r["worker_cpu_ms_per_log"]
                                + r["client_and_scheduler_cpu_ms_per_log"])
@@ -250,10 +272,13 @@ def main() -> None:
     # engineers' processes take a share of this machine's cores that varies by run): one
     # worker at its CPU time per log (the client and scheduler on the other core), two
     # workers, the client and the scheduler sharing two cores; an underestimate, since
-    # the one worker also waits for the scheduler between tasks
+    # the one worker also waits for the scheduler between tasks (medians over the rounds)
+    def cpu(workers, k, d, key):
+        return float(np.median([r[key] for r in runs if (r["workers"], r["max_logs_per_task"],
+                                                         r["dask"]) == (workers, k, d)]))
     result["speedup_2_over_1_idle_cores_estimate"] = {
-        f"{k} logs/task, {d}": 2.0 * by[1, k, d]["worker_cpu_ms_per_log"]
-        / by[2, k, d]["cpu_ms_per_log"] for k, d in pairs}
+        f"{k} logs/task, {d}": 2.0 * cpu(1, k, d, "worker_cpu_ms_per_log")
+        / cpu(2, k, d, "cpu_ms_per_log") for k, d in variants if {1, 2} <= set(counts)}
     result["targets"] = {
         "speedup_ge_1.8": result.get("speedup_2_over_1", 0.0) >= 1.8,
         "overhead_le_50_ms_per_log": all(r["overhead_ms_per_log"] <= 50.0 for r in runs),

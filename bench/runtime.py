@@ -25,9 +25,12 @@ of any ctypes call of it), through the conventional one (``CDLL``, ``argtypes``
 cffi's ABI mode (``noop_call_cffi_abi_us``, for comparison), in the same rounds as the
 per-sample loop and the C batch over the same samples (``per_step_rounds``, with the
 per-sample time beyond the batch's), so that the per-sample figure can be read against
-the machine.  ``ctypes_per_step`` is the loop ``nat.step(mem, meas[i], flags[i], 0.01)``
-(the caller's row views included, as before); ``ctypes_per_step_prebuilt_rows`` the same
-calls on rows taken beforehand (the call alone).
+the machine.  ``per_step`` is the loop ``nat.step(mem, meas[i], flags[i], 0.01)`` (the
+caller's row views included, as before), through the call the runtime uses
+(``per_step_binding``: ``compiled``, the extension of :mod:`frictionlab.runtime.fastcall`,
+or ``ctypes`` where it cannot be built); ``per_step_prebuilt_rows`` the same calls on
+rows taken beforehand (the call alone); ``ctypes_per_step`` the loop through the ctypes
+path (the compiled call's fallback), in the same rounds.
 
 Usage: ``python bench/runtime.py [--samples N] [--gains NAME] [--repeat R]``
 """
@@ -260,11 +263,16 @@ def main() -> None:
             t_c = min(r[1] for r in rounds)
             m = min(n, 100_000)
             est.reset()
-            nat, mem = est._native, est._mem  # the thin ctypes layer itself
+            nat, mem = est._native, est._mem  # the runtime's per-sample call itself
+            ctypes_step = nat._bound_step()  # its ctypes path (the compiled call's fallback)
 
             def per_step():
                 for i in range(m):
                     nat.step(mem, meas[i], flags[i], 0.01)
+
+            def ctypes_per_step():
+                for i in range(m):
+                    ctypes_step(mem, meas[i], flags[i], 0.01)
 
             rows, flag_rows = list(meas[:m]), list(flags[:m])
 
@@ -283,8 +291,10 @@ def main() -> None:
                 step_rounds.append((_best(per_step, 1) / m, _best(per_step_rows, 1) / m,
                                     noop_fast(), noop_plain(),
                                     noop_cffi() if noop_cffi else float("nan"),
-                                    _best(batch_rows, 1) / m))
+                                    _best(batch_rows, 1) / m, _best(ctypes_per_step, 1) / m))
             t_step = min(r[0] for r in step_rounds) * n
+            t_step_ctypes = min(r[6] for r in step_rounds) * n
+            binding = "compiled" if type(nat.step).__name__ == "Caller" else "ctypes"
             t_step_rows = min(r[1] for r in step_rounds) * n
             t_noop, t_noop_plain, t_noop_cffi = (min(r[k] for r in step_rounds)
                                                  for k in (2, 3, 4))
@@ -351,8 +361,8 @@ def main() -> None:
     def timing(t: float) -> dict:
         return {"seconds": t, "samples_per_s": n / t, "us_per_step": 1e6 * t / n}
 
-    for key, t in (("c_batch", t_batch), ("ctypes_per_step", t_step),
-                   ("ctypes_per_step_prebuilt_rows", t_step_rows),
+    for key, t in (("c_batch", t_batch), ("per_step", t_step),
+                   ("per_step_prebuilt_rows", t_step_rows), ("ctypes_per_step", t_step_ctypes),
                    ("estimator_step", t_api), ("casadi_mapaccum", t_cas),
                    ("casadi_function_per_step", t_call), ("plain_c_loop", t_c)):
         result[key] = timing(t)
@@ -361,12 +371,15 @@ def main() -> None:
     result["noop_call_cffi_abi_us"] = None if noop_cffi is None else 1e6 * t_noop_cffi
     result["per_step_rounds"] = {
         key: [None if r[k] != r[k] else 1e6 * r[k] for r in step_rounds]
-        for k, key in enumerate(("ctypes_per_step_us", "ctypes_per_step_prebuilt_rows_us",
+        for k, key in enumerate(("per_step_us", "per_step_prebuilt_rows_us",
                                  "noop_call_us", "noop_call_cdll_argtypes_us",
-                                 "noop_call_cffi_abi_us", "c_batch_us"))}
+                                 "noop_call_cffi_abi_us", "c_batch_us", "ctypes_per_step_us"))}
     # what the per-sample loop costs beyond the C step (the batch of the same round)
-    result["per_step_rounds"]["ctypes_per_step_minus_c_batch_us"] = [
+    result["per_step_rounds"]["per_step_minus_c_batch_us"] = [
         1e6 * (r[0] - r[5]) for r in step_rounds]
+    result["per_step_rounds"]["ctypes_per_step_minus_c_batch_us"] = [
+        1e6 * (r[6] - r[5]) for r in step_rounds]
+    result["per_step_binding"] = binding
     result["ratio_batch_over_plain_c"] = t_batch / t_c
     result["rounds"] = {
         "c_batch_us_per_step": [1e6 * r[0] / n for r in rounds],

@@ -57,6 +57,7 @@ from frictionlab.runtime.layout import FLAG_NAMES, MEAS_NAMES, OUT_NAMES
 from frictionlab.runtime.modes import MODES
 from frictionlab.runtime.native import LibraryMismatchError, check_manifest, library_modified
 from frictionlab.runtime.step import StepInputs, StepSpec, content_hash  # noqa: F401 - re-export
+from frictionlab.runtime.toolchain import default_cache_dir, find_compiler  # noqa: F401 - re-export
 
 log = logging.getLogger(__name__)
 
@@ -115,21 +116,6 @@ def code_fingerprint() -> str:
 
 def _sha256_file(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def find_compiler() -> str:
-    """The C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on PATH.
-
-    Raises
-    ------
-    FrictionlabFailure
-        If none is found.
-    """
-    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cand and shutil.which(cand):
-            return shutil.which(cand)  # type: ignore[return-value]
-    raise FrictionlabFailure("no C compiler found (set CC or install gcc/clang): the estimator "
-                             "is compiled to a shared library")
 
 
 def _platform() -> str:
@@ -649,12 +635,6 @@ def _fsync(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
-
-
-def default_cache_dir() -> Path:
-    """Folder of cached builds: ``$FRICTIONLAB_CACHE`` or ``~/.cache/frictionlab/estimators``."""
-    env = os.environ.get("FRICTIONLAB_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "frictionlab" / "estimators"
 
 
 def ensure_build(inputs: StepInputs, folder: Path | None = None,

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from frictionlab.errors import FrictionlabFailure, UserInputError
+from frictionlab.runtime.fastcall import load_extension
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 _LL_P = ctypes.POINTER(ctypes.c_longlong)
@@ -218,6 +219,21 @@ class NativeEstimator:
 
             self._call1 = call1
         self.step = self._bound_step()
+        self._close_fast = None
+        if isinstance(fns.get("step1p"), str):
+            self._bind_fast_step(fns["step1p"])
+
+    def _bind_fast_step(self, name: str) -> None:
+        """Make :meth:`step` the compiled per-sample call of
+        :mod:`frictionlab.runtime.fastcall` on ``<prefix>_step1p``, with the ctypes
+        closure as its fallback; left as it is where the extension cannot be built."""
+        ext = load_extension()
+        if ext is None:
+            return
+        address = ctypes.cast(getattr(self._lib, name), ctypes.c_void_p).value
+        self.step = ext.caller(address, self.n_mem, self.n_meas, self.n_flags, self._out1,
+                               np.ndarray, self.step, FrictionlabFailure)
+        self._close_fast = self.step.close
 
     def _bind_step1p(self, name: str):
         """``<prefix>_step1p`` for the per-sample call (:func:`one_pointer_call`)."""
@@ -273,8 +289,10 @@ class NativeEstimator:
         ``mem`` must be a writeable C-contiguous float64 array of ``n_mem`` entries;
         ``meas`` and ``flags`` any real arrays of ``n_meas`` and ``n_flags`` entries
         (1-D float64 arrays take the fast path), ``dt`` a real number [s].  Each
-        instance replaces this method by the same code with its buffers bound as
-        closure variables (:meth:`_bound_step`).
+        instance replaces this method by the compiled call of
+        :mod:`frictionlab.runtime.fastcall` where it can be built, otherwise by the
+        same code as this with its buffers bound as closure variables
+        (:meth:`_bound_step`), which is also the compiled call's fallback.
 
         Raises
         ------
@@ -354,6 +372,8 @@ class NativeEstimator:
         """Release the library handle (the object is unusable afterwards: calls raise)."""
         lib, self._lib = getattr(self, "_lib", None), None
         if lib is not None:
+            if self._close_fast is not None:  # the compiled call takes its fallback now
+                self._close_fast()
             self._call1 = self._run = self._init = _closed
             for view in (self._mv_meas, self._mv_flags, self._mv_dt):
                 view.release()  # the per-sample fast path fails, its slow path raises
