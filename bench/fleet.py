@@ -34,10 +34,12 @@ one two idle cores would allow from the CPU time per log (this machine is shared
 The whole comparison is repeated ``--rounds`` times (default 5), the worker counts in
 alternating order, and the speed-up reported is the median over the rounds, with its
 range and each round's ``machine_scaling``: one round alone says little on a shared
-machine (single rounds ranged from 1.14 to 2.56 on the same code).
+machine (single rounds ranged from 1.14 to 2.56 on the same code).  Within a round each
+cluster runs the fleet ``--repeat`` times (default 3, each into a new folder, so
+nothing is skipped) and its fastest run counts, as timing usually takes the best of n.
 
 Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2] [--logs-per-task 8]
-[--dask tuned] [--rounds 5]``
+[--dask tuned] [--rounds 5] [--repeat 3]``
 """
 
 from __future__ import annotations
@@ -157,10 +159,10 @@ def machine_scaling(n: int = 3_000_000) -> float:
 
 
 def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs,
-            logs_per_task: int, dask_settings: str) -> dict:
+            logs_per_task: int, dask_settings: str, repeat: int = 1) -> dict:
     """Start a cluster of ``workers`` (``dask_settings``: ``tuned``, the command's, or
-    ``default``, Dask's), warm it up, run the fleet in tasks of up to ``logs_per_task``
-    logs; the numbers."""
+    ``default``, Dask's), warm it up, run the fleet ``repeat`` times in tasks of up to
+    ``logs_per_task`` logs; the numbers of the fastest run."""
     from distributed import Client, LocalCluster
 
     t0 = time.perf_counter()
@@ -174,10 +176,18 @@ def run_one(workers: int, jobs, warmup, out: Path, configs: EstimateConfigs,
         run_batch(warmup, out / "warmup", configs, client, progress=False)
         warm_s = time.perf_counter() - t0
         rss_idle = client.run(_rss_mb)
-        cpu0, faults0 = client.run(_cpu_s), client.run(_minor_faults)
-        res = run_batch(jobs, out / "fleet", configs, client, progress=False,
-                        max_logs_per_task=logs_per_task)
-        cpu1, faults1 = client.run(_cpu_s), client.run(_minor_faults)
+        # the fleet `repeat` times into new folders (nothing skipped), the fastest kept: a
+        # run takes 1-2 s, so another job's burst on this shared machine moves one run by
+        # several per cent (the usual best-of-n of timing)
+        best = None
+        for k in range(repeat):
+            cpu0, faults0 = client.run(_cpu_s), client.run(_minor_faults)
+            res = run_batch(jobs, out / f"fleet-{k}", configs, client, progress=False,
+                            max_logs_per_task=logs_per_task)
+            cpu1, faults1 = client.run(_cpu_s), client.run(_minor_faults)
+            if best is None or res.seconds < best[0].seconds:
+                best = (res, cpu0, faults0, cpu1, faults1)
+        res, cpu0, faults0, cpu1, faults1 = best
         rss_peak = client.run(_rss_mb)
     finally:
         client.close()
@@ -218,6 +228,8 @@ def main() -> None:
                     help="most logs per task, comma separated (each with every worker count)")
     ap.add_argument("--rounds", type=int, default=5,
                     help="rounds of every run; the speed-up is their median")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="fleet runs per cluster in a round; the fastest counts")
     ap.add_argument("--dask", default="tuned",
                     help="tuned (the command's local cluster) and/or default (Dask's settings)")
     args = ap.parse_args()
@@ -245,7 +257,7 @@ def main() -> None:
             scaling = machine_scaling()
             order = counts if rnd % 2 == 0 else counts[::-1]
             these = [dict(run_one(w, jobs, warmup, tmp / f"r{rnd}-w{w}-k{k}-{d}", configs,
-                                  k, d), round=rnd)
+                                  k, d, args.repeat), round=rnd)
                      for k, d in variants for w in order]
             runs += these
             by = {(r["workers"], r["max_logs_per_task"], r["dask"]): r for r in these}

@@ -386,7 +386,7 @@ def main() -> None:
         "plain_c_loop_us_per_step": [1e6 * r[1] / n for r in rounds],
         "ratio_batch_over_plain_c": [r[0] / r[1] for r in rounds]}
     result["ekf"] = {"rk4_substeps": ekf_substeps, "codegen_and_compile_s": ekf_build_s,
-                     "c_batch": timing(t_ekf_batch), "ctypes_per_step": timing(t_ekf_step),
+                     "c_batch": timing(t_ekf_batch), "per_step": timing(t_ekf_step),
                      "casadi_mapaccum": timing(t_ekf_cas)}
     t_fused = min(r[0] for r in fused_rounds)
     result["ekf_lateral_channel"] = {
