@@ -24,9 +24,10 @@ shared), and before each round ``machine_scaling``, what two CPU-bound processes
 done together relative to one alone at that moment (2.0 on two idle cores), the
 ceiling of the speed-up then.
 
-``--logs-per-task 8,1`` runs each worker count with tasks of up to 8 logs (the
-command's default, :func:`frictionlab.fleet.batch.task_sizes`) and with one log per
-task; ``--dask tuned,default`` with the local cluster of the command
+``--logs-per-task 64,1`` runs each worker count with tasks of up to 64 logs (the
+command's default, :func:`frictionlab.fleet.batch.task_sizes`, which also bounds a
+task by 4 MiB of files: 23 of these logs as Parquet) and with one log per task;
+``--dask tuned,default`` with the local cluster of the command
 (:func:`frictionlab.fleet.batch.local_cluster`) and with Dask's default settings; side
 by side in one run, a speed-up for each combination.  Besides the measured speed-up, the
 one two idle cores would allow from the CPU time per log (this machine is shared).
@@ -38,7 +39,7 @@ machine (single rounds ranged from 1.14 to 2.56 on the same code).  Within a rou
 cluster runs the fleet ``--repeat`` times (default 3, each into a new folder, so
 nothing is skipped) and its fastest run counts, as timing usually takes the best of n.
 
-Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2] [--logs-per-task 8]
+Usage: ``python bench/fleet.py [--logs N] [--hours H] [--workers 1,2] [--logs-per-task 64]
 [--dask tuned] [--rounds 5] [--repeat 3]``
 """
 
@@ -59,7 +60,7 @@ import numpy as np
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.errors import FrictionlabFailure
 from frictionlab.estimate_job import EstimateConfigs
-from frictionlab.fleet.batch import local_cluster, run_batch
+from frictionlab.fleet.batch import MAX_LOGS_PER_TASK, local_cluster, run_batch
 from frictionlab.fleet.inputs import expand_logs, log_jobs
 from frictionlab.io.writer import write_log
 from frictionlab.settings_files import load_estimator_settings
@@ -224,7 +225,7 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=1.0, help="driving in all [h]")
     ap.add_argument("--workers", default="1,2", help="worker counts, comma separated")
     ap.add_argument("--gains", default="designed_jaguar_s_type")
-    ap.add_argument("--logs-per-task", default="8",
+    ap.add_argument("--logs-per-task", default=str(MAX_LOGS_PER_TASK),
                     help="most logs per task, comma separated (each with every worker count)")
     ap.add_argument("--rounds", type=int, default=5,
                     help="rounds of every run; the speed-up is their median")

@@ -243,12 +243,27 @@ def test_tasks_are_large_while_many_logs_remain_and_single_logs_at_the_end():
         for size in sizes:  # at most a share of what remains: the workers finish together
             assert size <= -(-left // per)
             left -= size
-    # 300 logs on two threads: 44 tasks instead of 300, the first 34 of eight logs
-    sizes = task_sizes(300, 2)
-    assert len(sizes) == 44 and sizes[:34] == [MAX_LOGS_PER_TASK] * 34
+    # 300 logs on two threads, at most eight a task: 44 tasks, the first 34 of eight logs
+    sizes = task_sizes(300, 2, max_logs=8)
+    assert len(sizes) == 44 and sizes[:34] == [8] * 34
     assert sizes[-4:] == [1] * 4
     assert task_sizes(300, 2, max_logs=1) == [1] * 300
     assert task_sizes(0, 2) == []
+
+
+def test_a_task_holds_at_most_its_bytes_of_files_and_at_least_one_log():
+    from frictionlab.fleet.batch import MAX_TASK_BYTES, task_sizes
+
+    small, hour = 180_000, 50_000_000  # a 12-s and a 1-hour log as Parquet
+    sizes = task_sizes(300, 2, log_bytes=[small] * 300)
+    assert sum(sizes) == 300 and sizes[0] == MAX_TASK_BYTES // small  # 23 logs, 4 MiB
+    assert max(sizes) * small <= MAX_TASK_BYTES and sizes[-1] == 1
+    assert task_sizes(5, 2, log_bytes=[hour] * 5) == [1] * 5  # a large log: a task alone
+    # mixed: a task ends before the file that would not fit; unknown sizes (0) add nothing
+    mixed = [small] * 10 + [hour] + [0] * 20
+    sizes = task_sizes(len(mixed), 1, log_bytes=mixed)
+    assert sizes[:2] == [10, 1] and sum(sizes) == len(mixed)
+    assert task_sizes(31, 1, log_bytes=[0] * 31) == task_sizes(31, 1)
 
 
 def test_without_dask_the_command_names_the_extra(monkeypatch, tmp_path, capsys):

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from frictionlab.errors import UserInputError
+from frictionlab.fleet.grouping import MAX_LOGS_PER_TASK, MAX_TASK_BYTES
 from frictionlab.models.signals import METHOD_SENSORS
 
 FLEET_EXTRA = ('frictionlab batch needs the optional packages dask[distributed] and tqdm: '
@@ -57,10 +58,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             "workers need frictionlab installed and must see the log paths")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar on stderr (default: only on a terminal)")
-    p.add_argument("--logs-per-task", type=int, default=8, metavar="N",
-                   help="most logs in one Dask task (default 8: fewer scheduler round trips "
-                        "for short logs; 1: one task per log). A failed task's logs are "
-                        "retried one per task, so a bad log still fails alone")
+    p.add_argument("--logs-per-task", type=int, default=MAX_LOGS_PER_TASK, metavar="N",
+                   help=f"most logs in one Dask task (default {MAX_LOGS_PER_TASK}; a task also "
+                        f"holds at most {MAX_TASK_BYTES >> 20} MiB of log files: fewer "
+                        "scheduler round trips for short logs; 1: one task per log). A "
+                        "failed task's logs are retried one per task, so a bad log still "
+                        "fails alone")
     p.set_defaults(handler=run)
 
 

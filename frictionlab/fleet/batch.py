@@ -34,6 +34,13 @@ from distributed import LocalCluster, as_completed
 
 from frictionlab.estimate_job import EstimateConfigs
 from frictionlab.fleet.builds import package_build, prepare_builds
+from frictionlab.fleet.grouping import (  # noqa: F401 - re-exported
+    MAX_LOGS_PER_TASK,
+    MAX_TASK_BYTES,
+    TAIL_TASKS_PER_THREAD,
+    file_bytes,
+    task_sizes,
+)
 from frictionlab.fleet.inputs import LogJob
 from frictionlab.fleet.report import write_fleet_report
 from frictionlab.fleet.summary import write_summary
@@ -43,27 +50,11 @@ from frictionlab.io.channels import ChannelMap
 
 log = logging.getLogger(__name__)
 
-MAX_LOGS_PER_TASK = 8
-"""Most logs in one task.  Each task costs the scheduler and the client a few ms of CPU
-(its states, messages, the result); on a local cluster they share the cores with the
-workers, so that one log per task (10-25 ms of work for a 10-s log) kept two workers
-at 1.5-1.6x one (bench/fleet.py, docs/fleet.md "Speed").  Eight logs are still a small
-task: a killed worker loses at most their work."""
 GATHER_INTERVAL = 0.5
 """Least time [s] between two fetches of finished tasks' rows during a run: the rows of
 the tasks finished meanwhile are fetched together when a task finishes this long after
 the last fetch (the progress bar's update interval); the run's last rows, and a task
 whose workers died, at once.  One fetch is a round trip to each worker holding rows."""
-TAIL_TASKS_PER_THREAD = 2
-"""Tasks per worker thread of the logs that remain, below which tasks get smaller (down
-to one log): the workers finish together instead of one of them waiting for another's
-last large task.  Two: a worker thread holds two tasks at a time (the one it runs and
-the next, Dask's ``worker-saturation``), so each task is at most half of what remains
-per thread.  300 logs on two threads: 44 tasks, the last four of one log (four per
-thread, rounded down, gave 57, the last 15 of one log; a task costs the client and
-the scheduler 2-5 ms of CPU, see :data:`MAX_LOGS_PER_TASK`)."""
-
-
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -106,33 +97,6 @@ def local_cluster(n_workers: int) -> LocalCluster:
     with dask.config.set(settings):  # the nannies keep it for restarted workers
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-
-
-def task_sizes(n_logs: int, n_threads: int, max_logs: int = MAX_LOGS_PER_TASK) -> list[int]:
-    """Logs per task, in submission order (guided self-scheduling).
-
-    Each task takes the remaining logs divided by ``TAIL_TASKS_PER_THREAD * n_threads``,
-    rounded up, at most ``max_logs``: large tasks while many logs remain, smaller ones
-    towards the end, down to one log.
-
-    Parameters
-    ----------
-    n_logs : logs of the run
-    n_threads : worker threads of the cluster (at least one is assumed)
-    max_logs : most logs in a task (1: one task per log)
-
-    Returns
-    -------
-    list of int
-        Sizes summing to ``n_logs``.
-    """
-    per = TAIL_TASKS_PER_THREAD * max(1, n_threads)
-    sizes, left = [], n_logs
-    while left > 0:
-        size = max(1, min(max_logs, -(-left // per)))
-        sizes.append(size)
-        left -= size
-    return sizes
 
 
 @dataclass(frozen=True)
@@ -270,7 +234,8 @@ def run_batch(jobs: Sequence[LogJob], out: Path, configs: EstimateConfigs, clien
     try:
         threads = sum(client.nthreads().values())
         groups, i0 = [], 0
-        for size in task_sizes(len(jobs), threads, max_logs_per_task):
+        for size in task_sizes(len(jobs), threads, max_logs_per_task,
+                               [file_bytes(job) for job in jobs]):
             groups.append(tuple(range(i0, i0 + size)))
             i0 += size
         # a task's key ends in the index of its first log
