@@ -14,6 +14,7 @@ from __future__ import annotations
 import builtins
 import dataclasses
 import gc
+import tempfile
 import warnings
 
 import numpy as np
@@ -26,6 +27,7 @@ from frictionlab.config import load_vehicle
 from frictionlab.errors import UserInputError
 from frictionlab.estimates import read_estimate
 from frictionlab.ingest import load_measurements
+from frictionlab.io.mdf import channel_names
 from frictionlab.logs import Log, LogError, write_log
 from frictionlab.simulator.api import load_simulator_settings, simulate
 
@@ -145,12 +147,34 @@ def test_missing_mdf_channel_is_named(files, tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_garbage_mdf_is_a_log_error(tmp_path):
-    p = tmp_path / "x.mf4"
-    p.write_bytes(b"MDF     4.10    " + bytes(range(256)) * 4)
-    with pytest.raises(LogError, match="MDF"):
-        load_measurements(p)
-    gc.collect()  # asammdf's half-built object fails in __del__; collect it here
+def test_garbage_mdf_is_a_log_error(tmp_path, monkeypatch):
+    # asammdf copies an unfinalised file (these flags) into its temporary folder and
+    # left the copy there when it could not parse it: nothing may be left behind
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    tempfile.tempdir = None  # re-read TMPDIR
+    try:
+        p = tmp_path / "x.mf4"
+        p.write_bytes(b"MDF     4.10    " + bytes(range(256)) * 4)
+        with pytest.raises(LogError, match="MDF"):
+            load_measurements(p)
+        gc.collect()  # asammdf's half-built object fails in __del__; collect it here
+        assert list((tmp_path / "tmp").iterdir()) == []
+    finally:
+        tempfile.tempdir = None
+
+
+def test_an_mdf_file_leaves_no_temporary_folder(files, tmp_path, monkeypatch):
+    root, _ = files
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    tempfile.tempdir = None
+    try:
+        assert channel_names(root / "vendor.mf4")  # opened, read and closed
+        gc.collect()
+        assert list((tmp_path / "tmp").iterdir()) == []
+    finally:
+        tempfile.tempdir = None
 
 
 def test_without_asammdf_the_message_names_the_extra(files, monkeypatch):

@@ -15,7 +15,10 @@ from __future__ import annotations
 import gc
 import logging
 import os
+import shutil
 import sys
+import tempfile
+import weakref
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -60,16 +63,27 @@ def _open(path: Path) -> Any:
     """
     asammdf = _asammdf()
     check_log_path(path)
+    # asammdf copies an unfinalised MDF 4.10+ file into its temporary folder and deletes
+    # the copy on close(), which a file it fails to parse never gets: the copy was left
+    # in the system's temporary folder (one per malformed file).  A folder of ours
+    # instead, removed on failure, and once the opened file is closed and freed.
+    scratch = tempfile.mkdtemp(prefix=".frictionlab-mdf-")
     previous = sys.unraisablehook
     sys.unraisablehook = _debug_unraisable
     try:
         try:
-            return asammdf.MDF(str(path))
+            mdf = asammdf.MDF(str(path), temporary_folder=scratch)
+            weakref.finalize(mdf, shutil.rmtree, scratch, True)
+            return mdf
         # asammdf raises many exception types on malformed input (struct.error,
         # MdfException, KeyError, IndexError, ...): any failure to parse is a bad file.
         except Exception as exc:
             problem = f"not a readable MDF file: {type(exc).__name__}: {clip(str(exc))}"
         gc.collect()  # the half-built object may sit in a reference cycle
+        shutil.rmtree(scratch, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
     finally:
         sys.unraisablehook = previous
     raise LogError(problem, path)
