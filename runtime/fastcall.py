@@ -15,9 +15,10 @@ results and errors are those of the ctypes path, bit for bit.
 
 The extension does not depend on a build: it calls whatever ``step1p`` address it is
 given.  It is compiled once per Python ABI, compiler and source into the build cache
-(``<cache>/fastcall-<sha256 of those>/``), written under a temporary name and renamed
-(concurrent workers may build it at once), with the sha256 of the file in
-``fastcall.json`` beside it; a file whose sha256 differs is never imported.  Without
+(``<cache>/fastcall-<sha256 of those>/``) with the sha256 of the file in
+``fastcall.json`` beside it, both made in a temporary folder renamed into place in one
+step (concurrent workers may build it at once: the first folder in place is the one
+used); a file whose sha256 differs is never imported.  Without
 Python's headers (``Python.h``), a compiler, or on Windows, :func:`load_extension`
 returns None and the ctypes call stays in use.
 """
@@ -32,9 +33,11 @@ import json
 import logging
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import sysconfig
+import tempfile
 from pathlib import Path
 from types import ModuleType
 
@@ -258,27 +261,32 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _compile(folder: Path, target: Path, cc: str, include: str) -> None:
-    """Compile :data:`SOURCE` into ``target`` and write its sha256 to ``fastcall.json``,
-    each under a temporary name first (another process may be building the same)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    tag = f".{os.getpid()}.tmp"
-    src = folder / f"{MODULE}{tag}.c"
-    tmp_lib = folder / f"{MODULE}{tag}.so"
-    tmp_json = folder / f"fastcall.json{tag}"
+def _build(folder: Path, target_name: str, cc: str, include: str) -> None:
+    """Compile :data:`SOURCE` into ``folder/target_name`` with its sha256 in
+    ``folder/fastcall.json``: both are made in a folder of this process's own, which is
+    then renamed to ``folder`` in one step.  If another process got there first (its
+    folder is in place), that one is kept and this one removed."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
     try:
+        src = tmp / f"{MODULE}.c"
         src.write_text(SOURCE)
-        cmd = [cc, *CFLAGS, f"-I{include}", *_link_flags(), "-o", str(tmp_lib), str(src)]
+        lib = tmp / target_name
+        cmd = [cc, *CFLAGS, f"-I{include}", *_link_flags(), "-o", str(lib), str(src)]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise FrictionlabFailure(f"compiling the per-sample call failed ({' '.join(cmd)}):"
                                      f"\n{proc.stderr.strip()[:2000]}")
-        os.replace(tmp_lib, target)
-        tmp_json.write_text(json.dumps({"file": target.name, "sha256": _sha256(target)}))
-        os.replace(tmp_json, folder / "fastcall.json")
+        src.unlink()
+        (tmp / "fastcall.json").write_text(json.dumps({"file": target_name,
+                                                       "sha256": _sha256(lib)}))
+        try:
+            os.rename(tmp, folder)
+        except OSError:  # another process's build is in place: it is the one used
+            if not (folder / "fastcall.json").is_file():
+                raise
     finally:
-        for f in (src, tmp_lib, tmp_json):
-            f.unlink(missing_ok=True)
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _import(path: Path) -> ModuleType:
@@ -305,10 +313,11 @@ def _load(cache: Path) -> ModuleType | None:
     target = folder / f"{MODULE}{sysconfig.get_config_var('EXT_SUFFIX') or '.so'}"
     record = folder / "fastcall.json"
     try:
-        if not (target.is_file() and record.is_file()):
-            _compile(folder, target, cc, include)
-        expected = json.loads(record.read_text()).get("sha256")
-        if _sha256(target) != expected:
+        if not record.is_file():
+            _build(folder, target.name, cc, include)
+        entry = json.loads(record.read_text())
+        expected = entry.get("sha256") if isinstance(entry, dict) else None
+        if not target.is_file() or _sha256(target) != expected:
             log.warning("%s: its sha256 differs from %s (modified after it was built); it is "
                         "not loaded, the per-sample call stays on ctypes", target, record)
             return None

@@ -1,4 +1,5 @@
-"""The ctypes layer: the only module that touches native code.
+"""The ctypes layer: the only module that loads native code (the per-sample call's
+extension is built and imported by :mod:`frictionlab.runtime.fastcall`, and called from here).
 
 :class:`NativeEstimator` loads a published build only after checking that its
 manifest matches the configs in use (content hash), that the library file is the
@@ -14,7 +15,10 @@ and ``dt`` are copied into one buffer owned by the object through memoryviews (w
 slice assignment checks the format and shape and copies in one step), and
 ``<prefix>_step1p`` gets a single prebuilt reference to an array of the six argument
 pointers, so ctypes converts one argument per call instead of six; that one symbol is
-called without releasing the GIL (docs/deploy.md, "The per-sample call").
+called without releasing the GIL (docs/deploy.md, "The per-sample call").  Where the
+compiled extension of :mod:`frictionlab.runtime.fastcall` can be built, ``step`` is its
+call of the same ``step1p`` instead, with this closure as its fallback for every input
+it does not take.
 """
 
 from __future__ import annotations
@@ -372,8 +376,9 @@ class NativeEstimator:
         """Release the library handle (the object is unusable afterwards: calls raise)."""
         lib, self._lib = getattr(self, "_lib", None), None
         if lib is not None:
-            if self._close_fast is not None:  # the compiled call takes its fallback now
-                self._close_fast()
+            close_fast = getattr(self, "_close_fast", None)
+            if close_fast is not None:  # the compiled call takes its fallback now
+                close_fast()
             self._call1 = self._run = self._init = _closed
             for view in (self._mv_meas, self._mv_flags, self._mv_dt):
                 view.release()  # the per-sample fast path fails, its slow path raises

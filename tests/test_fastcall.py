@@ -93,6 +93,13 @@ def test_processes_building_it_at_once_both_load_it(tmp_path):
               "assert m is not None and callable(m.caller)")
     procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path)]) for _ in range(3)]
     assert [p.wait(timeout=120) for p in procs] == [0, 0, 0]
+    assert [p.name for p in tmp_path.iterdir()] == [p.name for p in tmp_path.glob(
+        "fastcall-*")]  # one folder, no temporary one left
     (folder,) = tmp_path.glob("fastcall-*")
     assert sorted(p.name for p in folder.iterdir() if not p.name.startswith("_")) == [
-        "fastcall.json"]  # no temporary file left
+        "fastcall.json"]
+    fastcall._load.cache_clear()  # and it is intact: loaded, not refused
+    try:
+        assert fastcall.load_extension(tmp_path) is not None
+    finally:
+        fastcall._load.cache_clear()
