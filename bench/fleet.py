@@ -234,6 +234,8 @@ def main() -> None:
     ap.add_argument("--dask", default="tuned",
                     help="tuned (the command's local cluster) and/or default (Dask's settings)")
     args = ap.parse_args()
+    if args.rounds < 1 or args.repeat < 1:
+        ap.error("--rounds and --repeat must be at least 1")
     counts = [int(w) for w in args.workers.split(",")]
     dask_settings = args.dask.split(",")
     per_task = [int(k) for k in args.logs_per_task.split(",")]
