@@ -636,8 +636,8 @@ def fit_tire(d: TireData, veh: VehicleParameters, settings: IdentificationSettin
     smap = veh.longitudinal.stiffness_map
     sd_map = (None,) * len(smap) if stiffness_sd is None else tuple(stiffness_sd)
     if len(sd_map) != len(smap):
-        raise ValueError(f"stiffness_sd has {len(sd_map)} entries for a K(mu) map of "
-                         f"{len(smap)} points")
+        raise UserInputError(f"stiffness_sd has {len(sd_map)} entries for a K(mu) map of "
+                             f"{len(smap)} points")
     known_var = np.array([0.0 if s is None else float(s) ** 2 for s in sd_map])
     x_balance = d.combined and d.ax is not None
     res_cov = resistance_cov

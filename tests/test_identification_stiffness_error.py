@@ -123,6 +123,14 @@ def test_with_a_base_file_k_map_error_the_interval_holds(noisy):
     assert any("base file's (not identified in this run)" in n for n in fit.notes)
 
 
+def test_a_stiffness_sd_of_the_wrong_length_is_a_clear_error(noisy):
+    from frictionlab.errors import UserInputError
+
+    d, base, _truth = noisy
+    with pytest.raises(UserInputError, match="stiffness_sd has 1 entries"):
+        fit_tire(d, base, _settings(), utilisation=_bound(), stiffness_sd=(0.0,))
+
+
 @pytest.mark.slow
 def test_with_the_right_map_the_interval_is_as_wide_as_with_a_known_map():
     d, _base, truth = _cornering(k_factor=1.0)
