@@ -1,9 +1,10 @@
 """The per-sample call through a small compiled CPython extension instead of ctypes.
 
 ``NativeEstimator.step`` is a C function of this extension when it can be built: it
-takes ``(mem, meas, flags, dt)``, checks them with the buffer protocol (``mem`` a
-writeable C-contiguous float64 ``ndarray`` of ``n_mem`` entries, ``meas`` and ``flags``
-1-D native float64 buffers of any strides, ``dt`` a Python or NumPy float), copies
+takes ``(mem, meas, flags, dt)``, checks them (``mem`` a writeable C-contiguous float64
+``ndarray`` of ``n_mem`` entries, ``meas`` and ``flags`` 1-D native float64 buffers of
+any strides, ``dt`` a Python or NumPy float; an exact ``ndarray`` is read from its
+struct, anything else through the buffer protocol, about 0.1 us more each), copies
 ``meas``, ``flags`` and ``dt`` into its own buffer and calls the library's
 ``<prefix>_step1p`` with the GIL held: one C call and no Python frame per sample, where
 ctypes needed a Python closure, three memoryview copies and a foreign call
@@ -41,6 +42,8 @@ import tempfile
 from pathlib import Path
 from types import ModuleType
 
+import numpy
+
 from frictionlab.errors import FrictionlabFailure
 from frictionlab.runtime.toolchain import default_cache_dir, find_compiler
 
@@ -54,6 +57,11 @@ SOURCE = r"""
 #include <Python.h>
 #include <stddef.h>
 #include <string.h>
+#ifdef FL_NUMPY
+/* only the array struct and its inline accessors: no NumPy C-API table is used */
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/ndarraytypes.h>
+#endif
 
 typedef int (*step1p_fn)(double* const* p);
 
@@ -71,13 +79,37 @@ typedef struct {
   int closed;
 } Caller;
 
+#ifdef FL_NUMPY
+/* 1 if obj is an ndarray (exactly, type nd_type) of n native float64 entries in one
+   dimension: then its data pointer and stride are read from the array itself, which
+   costs a few loads where PyObject_GetBuffer costs about 0.1 us per argument. */
+static int is_vector(PyObject* obj, PyObject* nd_type, Py_ssize_t n) {
+  PyArrayObject* a = (PyArrayObject*)obj;
+  return Py_TYPE(obj) == (PyTypeObject*)nd_type && PyArray_NDIM(a) == 1
+         && PyArray_DIMS(a)[0] == n && PyArray_DESCR(a)->type_num == NPY_DOUBLE
+         && PyArray_ISNOTSWAPPED(a);
+}
+#endif
+
 /* Copy obj, a 1-D native float64 buffer of n entries (any strides), into dst; 0 if
    obj is no such buffer. */
-static int copy_vector(PyObject* obj, Py_ssize_t n, double* dst) {
+static int copy_vector(PyObject* obj, PyObject* nd_type, Py_ssize_t n, double* dst) {
   Py_buffer v;
   const char* p;
   Py_ssize_t i;
   int ok;
+#ifdef FL_NUMPY
+  if (is_vector(obj, nd_type, n)) {
+    PyArrayObject* a = (PyArrayObject*)obj;
+    Py_ssize_t stride = PyArray_STRIDES(a)[0];
+    p = (const char*)PyArray_DATA(a);
+    if (stride == (Py_ssize_t)sizeof(double)) memcpy(dst, p, (size_t)n * sizeof(double));
+    else for (i = 0; i < n; ++i) memcpy(dst + i, p + i * stride, sizeof(double));
+    return 1;
+  }
+#else
+  (void)nd_type;
+#endif
   if (PyObject_GetBuffer(obj, &v, PyBUF_STRIDES | PyBUF_FORMAT) != 0) {
     PyErr_Clear();
     return 0;
@@ -102,8 +134,23 @@ static PyObject* caller_call(PyObject* self, PyObject* const* args, size_t nargs
   if (nargs != 4 || kwnames != NULL || c->closed
       || Py_TYPE(args[0]) != (PyTypeObject*)c->ndarray || !PyFloat_Check(args[3])) goto slow;
   meas = c->in; flags = c->in + c->n_meas; dt = flags + c->n_flags;
-  if (!copy_vector(args[1], c->n_meas, meas) || !copy_vector(args[2], c->n_flags, flags))
+  if (!copy_vector(args[1], c->ndarray, c->n_meas, meas)
+      || !copy_vector(args[2], c->ndarray, c->n_flags, flags))
     goto slow;
+#ifdef FL_NUMPY
+  {
+    PyArrayObject* a = (PyArrayObject*)args[0];
+    const int need = NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | NPY_ARRAY_WRITEABLE;
+    if (is_vector(args[0], c->ndarray, c->n_mem) && (PyArray_FLAGS(a) & need) == need) {
+      double* p[6];
+      *dt = PyFloat_AS_DOUBLE(args[3]);
+      p[0] = (double*)PyArray_DATA(a); p[1] = meas; p[2] = flags; p[3] = dt;
+      p[4] = p[0]; p[5] = c->out;
+      rc = c->fn(p);
+      goto done;
+    }
+  }
+#endif
   if (PyObject_GetBuffer(args[0], &m, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE)
       != 0) {
     PyErr_Clear();
@@ -122,6 +169,9 @@ static PyObject* caller_call(PyObject* self, PyObject* const* args, size_t nargs
     rc = c->fn(p);
   }
   PyBuffer_Release(&m);
+#ifdef FL_NUMPY
+done:
+#endif
   if (rc != 0) {
     PyErr_SetString(c->failure, "the estimator step returned an error");
     return NULL;
@@ -247,9 +297,20 @@ def _link_flags() -> tuple[str, ...]:
     return ("-shared",)
 
 
+def numpy_flags() -> tuple[str, ...]:
+    """Compiler flags of the NumPy fast path: ``-DFL_NUMPY`` and NumPy's include folder,
+    or none where NumPy's headers are not installed (then every argument goes through
+    the buffer protocol)."""
+    include = Path(numpy.get_include())
+    if not (include / "numpy" / "ndarraytypes.h").is_file():
+        return ()
+    return ("-DFL_NUMPY", f"-I{include}")
+
+
 def _build_key(cc: str, include: str) -> str:
     digest = hashlib.sha256()
-    for part in (SOURCE, " ".join(CFLAGS + _link_flags()), cc, include,
+    for part in (SOURCE, " ".join(CFLAGS + _link_flags() + numpy_flags()), numpy.__version__,
+                 cc, include,
                  sys.implementation.cache_tag or "", sysconfig.get_config_var("EXT_SUFFIX") or "",
                  platform.machine()):
         digest.update(part.encode())
@@ -272,7 +333,8 @@ def _build(folder: Path, target_name: str, cc: str, include: str) -> None:
         src = tmp / f"{MODULE}.c"
         src.write_text(SOURCE)
         lib = tmp / target_name
-        cmd = [cc, *CFLAGS, f"-I{include}", *_link_flags(), "-o", str(lib), str(src)]
+        cmd = [cc, *CFLAGS, f"-I{include}", *numpy_flags(), *_link_flags(), "-o", str(lib),
+               str(src)]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise FrictionlabFailure(f"compiling the per-sample call failed ({' '.join(cmd)}):"

@@ -52,6 +52,50 @@ def test_the_compiled_call_gives_the_bits_of_the_ctypes_call(estimator_lib, samp
             assert a.tobytes() == b.tobytes() and mem_a.tobytes() == mem_b.tobytes(), i
 
 
+class _Subclass(np.ndarray):
+    """An ndarray subclass: off the NumPy fast path (which takes exact ndarrays only)."""
+
+
+def _memory_forms(mem: np.ndarray) -> dict:
+    """Memory arrays the NumPy fast path must not take, each a fresh copy of ``mem``."""
+    raw = bytearray(mem.nbytes + 1)
+    unaligned = np.frombuffer(raw, dtype=np.float64, count=mem.size, offset=1)
+    unaligned[:] = mem
+    read_only = mem.copy()
+    read_only.flags.writeable = False
+    strided = np.repeat(mem, 2)[::2]
+    return {"unaligned": unaligned, "read-only": read_only, "strided": strided,
+            "2-D": mem.copy()[None, :], "subclass": mem.copy().view(_Subclass),
+            "float32": mem.astype(np.float32), "too short": mem[:-1].copy()}
+
+
+@needs_headers
+def test_memory_off_the_numpy_fast_path_is_handled_as_by_the_ctypes_call(estimator_lib,
+                                                                          samples):
+    meas, flags, _ = samples
+    with _native(estimator_lib) as nat:
+        assert type(nat.step).__name__ == "Caller"
+        ctypes_step = nat._bound_step()
+        start = nat.initial_memory()
+        nat.step(start, meas[0], flags[0], 0.01)
+        compiled, reference = _memory_forms(start), _memory_forms(start)
+        for name in compiled:
+            a = b = None
+            try:
+                a = nat.step(compiled[name], meas[1], flags[1], 0.01).copy()
+            except Exception as exc:  # noqa: BLE001 - compared with the ctypes path's
+                a = (type(exc), str(exc))
+            try:
+                b = ctypes_step(reference[name], meas[1], flags[1], 0.01).copy()
+            except Exception as exc:  # noqa: BLE001
+                b = (type(exc), str(exc))
+            if isinstance(a, tuple) or isinstance(b, tuple):
+                assert a == b, name
+            else:
+                assert a.tobytes() == b.tobytes(), name
+            assert np.asarray(compiled[name]).tobytes() == np.asarray(
+                reference[name]).tobytes(), name
+
 def test_a_modified_extension_is_not_imported(tmp_path, caplog):
     if fastcall.load_extension(tmp_path) is None:
         pytest.skip("the extension cannot be built here")
