@@ -17,18 +17,25 @@ build's flags and times it:
   an SX part the C library calls it makes per evaluation (``libm``: ``tan``, ``cos``,
   ``tanh``, ... by name; ``sqrt`` is an instruction, counted too);
 * ``shares``: per log, the time of ``decide`` and of each branch weighted by how often the
-  branch ran, as fractions of the measured step.
+  branch ran, as fractions of the measured step;
+* ``ablations``: the step over ``daily_driving`` as built, without the glitch gate, with
+  one plant evaluation per sample in place of RK4's four (explicit Euler substituted for
+  the measurement only: its outputs differ), and with both, in interleaved rounds: what
+  the features cost, and what a step of 3 M samples/s would have to give up.
 
-Usage: ``python bench/step_profile.py [--gains NAME] [--calls N]``
+Usage: ``python bench/step_profile.py [--gains NAME] [--calls N] [--ablation-rounds N]``
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import subprocess
 import tempfile
 from pathlib import Path
+from unittest import mock
 
 import casadi as ca
 import numpy as np
@@ -37,6 +44,7 @@ from frictionlab.commands.codegen import load_estimator_settings
 from frictionlab.config import load_gains, load_vehicle
 from frictionlab.models.lateral_plant import WheelInputs, lateral_model, wheel_loads
 from frictionlab.models.observer_gain import observer_gain_matrix
+from frictionlab.runtime import estimator
 from frictionlab.runtime.api import measurement_matrix, method_flags
 from frictionlab.runtime.codegen import CFLAGS, find_compiler
 from frictionlab.runtime.estimator import BRANCHES, build_step
@@ -173,20 +181,63 @@ def _time_c(fn: ca.Function, inputs: list[np.ndarray], calls: int, folder: Path)
     return best / calls
 
 
-def _time_log(fn: ca.Function, mem0: np.ndarray, meas: np.ndarray, flags: np.ndarray,
-              dt: np.ndarray, folder: Path, repeat: int = 3) -> float:
-    """Seconds per sample of the step ``fn`` run over a log in a C loop (best of
-    ``repeat``)."""
+def _log_timer(fn: ca.Function, mem0: np.ndarray, meas: np.ndarray, flags: np.ndarray,
+               dt: np.ndarray, folder: Path):
+    """A timer of the step ``fn`` run over a log in a C loop: a function giving the
+    seconds per sample of one pass."""
     _generate(fn, folder)
     exe = _compile(folder, LOG_LOOP.replace("N_MEM_SIZE", str(len(mem0))))
     data = folder / "log.bin"
     with open(data, "wb") as fh:
         for a in (mem0, meas, flags, dt):
             np.ascontiguousarray(a, dtype=float).tofile(fh)
-    best = min(float(subprocess.run([str(exe), str(len(dt)), str(data)], capture_output=True,
-                                    text=True, check=True).stdout.split()[0])
-               for _ in range(repeat))
-    return best / len(dt)
+    cmd = [str(exe), str(len(dt)), str(data)]
+    return lambda: float(subprocess.run(cmd, capture_output=True, text=True,
+                                        check=True).stdout.split()[0]) / len(dt)
+
+
+def _time_log(fn: ca.Function, mem0: np.ndarray, meas: np.ndarray, flags: np.ndarray,
+              dt: np.ndarray, folder: Path, repeat: int = 3) -> float:
+    """Seconds per sample of the step ``fn`` run over a log in a C loop (best of
+    ``repeat``)."""
+    timer = _log_timer(fn, mem0, meas, flags, dt, folder)
+    return min(timer() for _ in range(repeat))
+
+
+def _explicit_euler(rhs, z, dt, n_sub):
+    """One right-hand-side evaluation per sample (``n_sub`` ignored): the ablation's
+    stand-in for RK4, not an integrator the estimator offers."""
+    return z + dt * rhs(z)
+
+
+def _ablations(veh, gains, cfg, n_sub: int, scenario: str, rounds: int, root: Path) -> dict:
+    """The step of ``scenario`` in a C loop as built, and without what costs most: the
+    glitch gate (``glitch_gate: false``, a setting), three of the four plant
+    evaluations of RK4 (explicit Euler substituted while the step is built: its outputs
+    differ, so it only tells what one plant evaluation per sample would cost), and both.
+    The variants run in interleaved rounds (the machine's load moves by up to 2x within
+    minutes); min and median us per sample."""
+    meas, flags, dt = _scenario(veh, scenario)
+    no_gate = dataclasses.replace(cfg, glitch_gate=False)
+    variants = {}
+    for name, settings, euler in (("as_built", cfg, False), ("glitch_gate_off", no_gate, False),
+                                  ("one_plant_evaluation", cfg, True),
+                                  ("glitch_gate_off_and_one_plant_evaluation", no_gate, True)):
+        with mock.patch.object(estimator, "rk4", _explicit_euler) if euler else \
+                contextlib.nullcontext():
+            step = build_step(veh, gains, settings, n_sub)
+        folder = root / f"ablation_{name}"
+        folder.mkdir()
+        variants[name] = _log_timer(step.function, step.initial_memory, meas, flags, dt, folder)
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(rounds):
+        for name, timer in variants.items():
+            times[name].append(1e6 * timer())
+    out = {"scenario": scenario, "rounds": rounds}
+    for name, ts in times.items():
+        out[name] = {"us_min": min(ts), "us_median": float(np.median(ts)),
+                     "samples_per_s_at_min": 1e6 / min(ts)}
+    return out
 
 
 def _scenario(veh, name: str):
@@ -210,6 +261,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gains", default="designed_jaguar_s_type")
     ap.add_argument("--calls", type=int, default=200_000)
+    ap.add_argument("--ablation-rounds", type=int, default=9,
+                    help="interleaved rounds of the ablation timings (0: none)")
     args = ap.parse_args()
     veh, gains = load_vehicle("jaguar_s_type"), load_gains(args.gains)
     cfg = load_estimator_settings(None)
@@ -270,6 +323,9 @@ def main() -> None:
             result["pieces"][name] = {"us": 1e6 * _time_c(fn, inputs, args.calls, d),
                                       "instructions": int(fn.n_instructions()),
                                       "libm": _libm_calls(fn)}
+        if args.ablation_rounds > 0:
+            result["ablations"] = _ablations(veh, gains, cfg, n_sub, "daily_driving",
+                                             args.ablation_rounds, root)
     pieces = result["pieces"]
     for scenario, rec in result["logs"].items():
         served = {b: s * pieces[f"branch_{b}"]["us"] for b, s in rec["branch_share"].items()
