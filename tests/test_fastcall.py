@@ -96,6 +96,25 @@ def test_memory_off_the_numpy_fast_path_is_handled_as_by_the_ctypes_call(estimat
             assert np.asarray(compiled[name]).tobytes() == np.asarray(
                 reference[name]).tobytes(), name
 
+@needs_headers
+def test_without_numpy_headers_the_buffer_protocol_gives_the_same_bits(monkeypatch, tmp_path,
+                                                                      estimator_lib, samples):
+    meas, flags, dt = samples
+    monkeypatch.setattr(fastcall, "numpy_flags", lambda: ())
+    monkeypatch.setenv("FRICTIONLAB_CACHE", str(tmp_path / "cache"))
+    fastcall._load.cache_clear()
+    try:
+        with _native(estimator_lib) as nat:
+            assert type(nat.step).__name__ == "Caller"
+            mem = nat.initial_memory()
+            out = np.array([nat.step(mem, meas[i], flags[i], dt[i]).copy() for i in range(50)])
+            batch = nat.run(nat.initial_memory(), meas[:50], flags[:50], dt[:50])
+            assert out.tobytes() == batch.tobytes()
+    finally:
+        fastcall._load.cache_clear()
+    assert len(list((tmp_path / "cache").glob("fastcall-*"))) == 1  # built, without NumPy
+
+
 def test_a_modified_extension_is_not_imported(tmp_path, caplog):
     if fastcall.load_extension(tmp_path) is None:
         pytest.skip("the extension cannot be built here")
