@@ -31,7 +31,12 @@ them:
   longer drifts outside the lateral mode and the excitation gate of Fig. 13 reads the
   better slip angle;
 * ``mode``, ``mu_lower`` and ``rejected`` are the integrated estimator's (the moment
-  lower bound is reported, it does not floor the EKF's ``mu``).
+  lower bound is reported, it does not floor the EKF's ``mu``);
+* **the moment window restarts** where the EKF reports below the bound (in the lateral
+  modes): its maximum then holds moments of an earlier surface, which bound nothing on
+  this one.  Kept, it lifted the held estimate back to the old surface's as soon as the
+  mode left lateral: on the Brush truth's ``lateral_excitation``, a drop from 0.925 to
+  0.375 mid-manoeuvre, from 0.39 to 0.52-0.71 for up to 2.3 s.
 
 Why: on Magic-Formula truth the paper's observer with the identified Brush settles
 0.135 low on concrete under lateral excitation, while the EKF with the identified
@@ -84,6 +89,13 @@ def _fuse(integrated: StepFunction, ekf: EKFStep) -> ca.Function:
     i_new = [i_next[k] for k in range(n_i)]
     i_new[ii["mu"]] = mu_hat
     i_new[ii["alpha_f"]] = e_out[_OUT["alpha_f_hat"]]
+    # the EKF, trusted in the lateral modes, below the moment bound (Eq. 26): the window
+    # holds moments of an earlier surface (a drop to a lower friction within
+    # peak_window), which prove nothing of this one; it restarts, else the bound would
+    # lift the held estimate back to the old surface's as soon as the mode leaves lateral
+    stale = ca.logic_and(lateral, e_out[_OUT["mu_hat"]] < i_out[_OUT["mu_lower"]])
+    for name in ("peak_current", *(n for n in integrated.memory if n.startswith("peak_block_"))):
+        i_new[ii[name]] = ca.if_else(stale, 0.0, i_next[ii[name]])
 
     # outside the lateral modes the EKF carries the integrated estimate: a longitudinal
     # estimator's, or the held one where the switching found no excitation, if there are

@@ -166,3 +166,63 @@ def test_the_ekf_settings_reach_the_integrated_step():
     # and they key a C build: other EKF settings, another build
     other = BuildInputs(fused.vehicle, fused.gains, fused.settings, ekf=mine)
     assert other.key() != fused.key()
+
+
+def test_a_moment_bound_above_the_ekf_in_a_lateral_mode_restarts_its_window():
+    """The EKF, trusted in the lateral modes, below the Eq. 26 bound: the bound's window
+    holds moments of an earlier surface, so it restarts (runtime/fusion.py); above the
+    bound, or outside the lateral modes, the window is the integrated step's."""
+    step = _ekf_channel().build_step()
+    fuse = step.parts["fuse"]
+    integrated = [n for n in step.memory if not n.startswith(EKF_PREFIX)]
+    window = [i for i, n in enumerate(integrated)
+              if n == "peak_current" or n.startswith("peak_block_")]
+    assert len(window) == step.inputs.settings.peak_blocks + 1
+    rng = np.random.default_rng(3)
+    i_next = rng.uniform(0.1, 50.0, len(integrated))
+    e_next = rng.uniform(0.1, 1.0, len(step.memory) - len(integrated))
+    flags = method_flags("integrated", True, False)
+
+    def window_after(mode: int, ekf_mu: float) -> np.ndarray:
+        i_out, e_out = np.zeros(len(OUT_NAMES)), np.zeros(len(OUT_NAMES))
+        i_out[OUT_NAMES.index("mode")] = mode
+        i_out[OUT_NAMES.index("mu_lower")] = 0.52
+        i_out[OUT_NAMES.index("mu_hat")] = 0.52
+        e_out[OUT_NAMES.index("mu_hat")] = ekf_mu
+        mem_next, out = fuse(i_next, i_out, e_next, e_out, flags)
+        return np.asarray(mem_next).ravel()[window]
+
+    for mode in (LATERAL, ALIGNING_PEAK):
+        np.testing.assert_array_equal(window_after(mode, 0.39), 0.0)
+        np.testing.assert_array_equal(window_after(mode, 0.60), i_next[window])
+    for mode in (LONG_SMALL_SLIP, LONG_LARGE_SLIP, OPEN_LOOP):
+        np.testing.assert_array_equal(window_after(mode, 0.39), i_next[window])
+
+
+@pytest.mark.slow  # one simulation and ~6000 CasADi steps
+def test_a_drop_in_a_lateral_manoeuvre_is_not_undone_by_the_old_surface_s_moments(simulated):
+    # lateral_excitation on the Brush truth drops from 0.925 to 0.375 at 15.1 s, mid-
+    # manoeuvre: the EKF follows at once; before the window restarted, the bound of the
+    # concrete's moments lifted the held estimate back to 0.71 when the mode left lateral
+    step = _ekf_channel().build_step()
+    _, res = simulated("lateral_excitation", tire="brush")
+    meas, has_w, has_dd = measurement_matrix(res.log)
+    n = len(meas)
+    flags = np.tile(method_flags("integrated", has_w, has_dd), (n, 1))
+    mem, out = step.function.mapaccum(n)(step.initial_memory, meas.T, flags.T,
+                                         np.full(n, 0.01))
+    mem, out = np.asarray(mem), np.asarray(out)
+    idx = {name: i for i, name in enumerate(step.memory)}
+    t, ref = np.asarray(res.log["t"]), np.asarray(res.log["mu_ref"])
+    change = t[np.flatnonzero(np.abs(np.diff(ref)) > 0.01)[0] + 1]
+    assert 14.5 < change < 15.5 and abs(ref[t > change + 0.5][0] - 0.375) < 1e-6
+    mu_hat = out[OUT_NAMES.index("mu_hat")]
+    after = (t >= change + 1.5) & (t < 30.0)  # the 0.375 patch, past the EKF's settling
+    assert np.max(np.abs(mu_hat[after] - 0.375)) <= 0.05  # measured 0.041 (0.339 before)
+    # where the EKF reported below the bound, the window is empty in the memory after
+    mode = np.round(out[OUT_NAMES.index("mode")])
+    below = (np.isin(mode, (LATERAL, ALIGNING_PEAK))
+             & (mu_hat < out[OUT_NAMES.index("mu_lower")]))
+    assert below.any()
+    window = [idx[k] for k in idx if k == "peak_current" or k.startswith("peak_block_")]
+    np.testing.assert_array_equal(mem[window][:, below], 0.0)
