@@ -38,6 +38,15 @@ def _native(lib) -> NativeEstimator:
     return NativeEstimator(lib, inputs().key(codegen.find_compiler()))
 
 
+def _assert_per_sample_calls_give_the_batch(nat: NativeEstimator, samples, n: int = 50):
+    """``nat.step`` over the first ``n`` samples gives the C batch's outputs, bit for bit."""
+    meas, flags, dt = samples
+    mem = nat.initial_memory()
+    out = np.array([nat.step(mem, meas[i], flags[i], dt[i]).copy() for i in range(n)])
+    batch = nat.run(nat.initial_memory(), meas[:n], flags[:n], dt[:n])
+    assert out.tobytes() == batch.tobytes()
+
+
 @needs_headers
 def test_the_compiled_call_gives_the_bits_of_the_ctypes_call(estimator_lib, samples):
     meas, flags, dt = samples
@@ -99,17 +108,13 @@ def test_memory_off_the_numpy_fast_path_is_handled_as_by_the_ctypes_call(estimat
 @needs_headers
 def test_without_numpy_headers_the_buffer_protocol_gives_the_same_bits(monkeypatch, tmp_path,
                                                                       estimator_lib, samples):
-    meas, flags, dt = samples
     monkeypatch.setattr(fastcall, "numpy_flags", lambda: ())
     monkeypatch.setenv("FRICTIONLAB_CACHE", str(tmp_path / "cache"))
     fastcall._load.cache_clear()
     try:
         with _native(estimator_lib) as nat:
             assert type(nat.step).__name__ == "Caller"
-            mem = nat.initial_memory()
-            out = np.array([nat.step(mem, meas[i], flags[i], dt[i]).copy() for i in range(50)])
-            batch = nat.run(nat.initial_memory(), meas[:50], flags[:50], dt[:50])
-            assert out.tobytes() == batch.tobytes()
+            _assert_per_sample_calls_give_the_batch(nat, samples)
     finally:
         fastcall._load.cache_clear()
     assert len(list((tmp_path / "cache").glob("fastcall-*"))) == 1  # built, without NumPy
@@ -132,7 +137,6 @@ def test_a_modified_extension_is_not_imported(tmp_path, caplog):
 
 def test_without_python_headers_the_ctypes_call_is_used(monkeypatch, tmp_path, estimator_lib,
                                                          samples):
-    meas, flags, dt = samples
     monkeypatch.setattr(fastcall.sysconfig, "get_paths", lambda: {"include": str(tmp_path)})
     monkeypatch.setenv("FRICTIONLAB_CACHE", str(tmp_path / "cache"))
     fastcall._load.cache_clear()
@@ -140,10 +144,7 @@ def test_without_python_headers_the_ctypes_call_is_used(monkeypatch, tmp_path, e
         assert fastcall.load_extension() is None
         with _native(estimator_lib) as nat:
             assert type(nat.step).__name__ != "Caller"
-            mem = nat.initial_memory()
-            out = np.array([nat.step(mem, meas[i], flags[i], dt[i]).copy() for i in range(50)])
-            batch = nat.run(nat.initial_memory(), meas[:50], flags[:50], dt[:50])
-            assert out.tobytes() == batch.tobytes()
+            _assert_per_sample_calls_give_the_batch(nat, samples)
     finally:
         fastcall._load.cache_clear()
     assert not (tmp_path / "cache").exists()  # nothing was built
