@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+import pytest
 
-from frictionlab.io.readers import read_table
+from frictionlab.io.readers import TableFile, read_table
+from frictionlab.io.record import LogError
 
 
 def test_parquet_nulls_read_as_nan_at_their_rows_across_row_groups(tmp_path):
@@ -30,3 +32,12 @@ def test_parquet_nulls_read_as_nan_at_their_rows_across_row_groups(tmp_path):
     np.testing.assert_array_equal(got["k"][~null_k], k[~null_k].astype(float))
     np.testing.assert_array_equal(got["full"], x)
     assert all(v.dtype == np.float64 and v.shape == (n,) for v in got.values())
+
+
+def test_a_closed_parquet_table_refuses_reads_with_a_log_error(tmp_path):
+    path = tmp_path / "log.parquet"
+    pq.write_table(pa.table({"t": [0.0, 0.01], "vx": [10.0, 10.1]}), path)
+    with TableFile(path) as table:
+        np.testing.assert_array_equal(table.read(["vx"])["vx"], [10.0, 10.1])
+    with pytest.raises(LogError, match="closed before its columns were read"):
+        table.read(["vx"])

@@ -459,7 +459,7 @@ class TableFile:
         if self._format == "csv":
             return _read_csv_lenient(self.path, self.header, where, self._first_line_bytes)
         if self._pfile is None:
-            raise ValueError(f"{self.path}: the file was closed")
+            raise LogError(f"{self.path}: the file was closed before its columns were read")
         return _read_parquet_lenient(self._pfile, self.path, where)
 
     def close(self) -> None:
