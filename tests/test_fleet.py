@@ -441,3 +441,13 @@ def test_a_local_clusters_workers_keep_freed_memory_and_one_blas_thread():
             KEEP_FREED_MEMORY, "OMP_NUM_THREADS")}).values()))
     assert env[KEEP_FREED_MEMORY] is None or KEEP_FREED_MEMORY in os.environ
     assert env["OMP_NUM_THREADS"] == "1"
+
+
+def test_a_task_result_that_is_not_rows_is_a_failure_not_a_type_error():
+    import pickle
+
+    from frictionlab.fleet.worker import task_rows
+
+    assert task_rows(pickle.dumps([{"log": "a.csv"}])) == [{"log": "a.csv"}]
+    with pytest.raises(FrictionlabFailure, match="not its summary rows"):
+        task_rows(pickle.dumps({"log": "a.csv"}))

@@ -103,5 +103,6 @@ def task_rows(result: bytes) -> list[dict]:
     """The summary rows of a finished task (the result of :func:`run_task`)."""
     rows = pickle.loads(result)  # noqa: S301 -- our own task's result, from our cluster
     if not isinstance(rows, list):
-        raise TypeError(f"a task's result holds {type(rows).__name__}, not its rows")
+        raise FrictionlabFailure(f"a task's result holds {type(rows).__name__}, not its "
+                                 "summary rows (a worker of another frictionlab version?)")
     return rows
